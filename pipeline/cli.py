@@ -1,0 +1,125 @@
+"""The ``label`` command."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from .errors import UserError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, help="Label dynamic objects in static-camera clips.")
+export_app = typer.Typer(no_args_is_help=True, help="Export a finished run again, without recomputing.")
+app.add_typer(export_app, name="export")
+
+err = Console(stderr=True, highlight=False)
+out = Console(highlight=False, width=None if sys.stdout.isatty() else 120)
+
+
+def _fail(exc: Exception, code: int = 2):
+    for line in str(exc).splitlines():
+        err.print(f"[red]error:[/red] {line}", markup=True, soft_wrap=True)
+    raise typer.Exit(code)
+
+
+def _fmt(x) -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3f}"
+
+
+def _summary_table(summary) -> Table:
+    table = Table(title=f"run {summary.run_dir}")
+    for col in ("clip", "status", "OFS", "queries", "instances", "computed", "reused", "seconds", "F1"):
+        table.add_column(col, justify="left" if col in ("clip", "status") else "right")
+    for c in summary.clips:
+        status = "[green]ok[/green]" if c.status == "ok" else "[red]failed[/red]"
+        f1 = _fmt(c.metrics["f1"]) if c.metrics else "-"
+        table.add_row(c.name, status, str(c.n_ofs), str(c.queries), str(c.instances), str(c.stages.get("done", 0)),
+                      str(c.stages.get("reused", 0)), f"{sum(c.seconds.values()):.1f}", f1)
+    return table
+
+
+@app.command()
+def run(
+    workflow: Annotated[Path, typer.Argument(help="workflow YAML file")],
+    output: Annotated[Optional[Path], typer.Option("--output", "-o", help="run directory (overrides `output:`)")] = None,
+    workers: Annotated[Optional[int], typer.Option(min=1, help="worker threads or processes of a local scheduler")] = None,
+    scheduler: Annotated[
+        Optional[str], typer.Option(help="threads (default), processes, synchronous, or a dask.distributed address")
+    ] = None,
+    force: Annotated[bool, typer.Option(help="recompute everything")] = False,
+    progress: Annotated[bool, typer.Option(help="show a progress bar")] = True,
+):
+    """Label every clip of WORKFLOW and export COCO instances and masks."""
+    from .run import run_workflow
+    from .workflow import load_workflow
+
+    try:
+        wf = load_workflow(workflow)
+        bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                       console=err, disable=not progress, transient=False)
+        state = {}
+
+        def on_start(n):
+            state["task"] = bar.add_task(f"labelling {wf.name}", total=n)
+
+        def on_task(result):
+            bar.advance(state["task"])
+
+        with bar:
+            summary = run_workflow(wf, output=output, scheduler=scheduler, workers=workers, force=force,
+                                   on_start=on_start, on_task=on_task)
+    except UserError as exc:
+        _fail(exc)
+    out.print(_summary_table(summary))
+    for c in summary.failed:
+        err.print(f"[red]failed:[/red] clip {c.name}: {c.error}", soft_wrap=True)
+    if summary.metrics:
+        m = summary.metrics
+        out.print(f"masks against ground truth: precision {_fmt(m['precision'])}, recall {_fmt(m['recall'])}, "
+                  f"F1 {_fmt(m['f1'])}")
+    for p in summary.exported:
+        out.print(f"wrote {p}")
+    out.print(f"finished in {summary.seconds:.1f} s")
+    if summary.failed:
+        raise typer.Exit(1)
+
+
+@export_app.command("coco")
+def export_coco_cmd(
+    run_dir: Annotated[Path, typer.Argument(help="a finished run directory")],
+    output: Annotated[Optional[Path], typer.Option("--output", "-o", help="JSON file")] = None,
+    overwrite: Annotated[bool, typer.Option(help="replace a file that dynlabel did not write")] = False,
+):
+    """Write the COCO instances JSON of a finished run."""
+    from .export import export_coco
+
+    try:
+        for p in export_coco(run_dir, output, overwrite=overwrite):
+            out.print(f"wrote {p}")
+    except UserError as exc:
+        _fail(exc)
+
+
+@export_app.command("masks")
+def export_masks_cmd(
+    run_dir: Annotated[Path, typer.Argument(help="a finished run directory")],
+    output: Annotated[Optional[Path], typer.Option("--output", "-o", help="folder of masks")] = None,
+):
+    """Write one binary PNG mask (0/255) per query frame, one folder per clip."""
+    from .export import export_masks
+
+    try:
+        n = export_masks(run_dir, output)
+    except UserError as exc:
+        _fail(exc)
+    out.print(f"wrote {n} masks")
+
+
+if __name__ == "__main__":
+    app()

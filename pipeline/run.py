@@ -1,0 +1,204 @@
+"""``label run``: plan, schedule, record and export one workflow."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import time
+from collections import defaultdict
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import dask
+from dask.callbacks import Callback
+
+from . import __version__, export, store
+from .errors import UserError
+from .graph import build_graph, plan_clip
+from .metrics import Counts, confusion
+from .records import atomic_write_json
+from .sources import expand_clips, fingerprint, ground_truth_file
+from .tasks import StageResult
+from .workflow import Workflow
+
+
+@dataclass
+class ClipSummary:
+    name: str
+    status: str = "ok"
+    error: str | None = None
+    stages: dict = field(default_factory=lambda: defaultdict(int))  # status -> count
+    seconds: dict = field(default_factory=lambda: defaultdict(float))  # stage -> seconds
+    n_ofs: int = 0
+    queries: int = 0
+    instances: int = 0
+    metrics: dict | None = None
+
+    def as_dict(self) -> dict:
+        return {"name": self.name, "status": self.status, "error": self.error, "stages": dict(self.stages),
+                "seconds": {k: round(v, 3) for k, v in self.seconds.items()}, "n_ofs": self.n_ofs,
+                "queries": self.queries, "instances": self.instances, "metrics": self.metrics}
+
+
+@dataclass
+class RunSummary:
+    run_dir: Path
+    clips: list[ClipSummary]
+    seconds: float
+    exported: list[Path]
+    metrics: dict | None = None
+
+    @property
+    def failed(self) -> list[ClipSummary]:
+        return [c for c in self.clips if c.status != "ok"]
+
+
+def resolve_run_dir(workflow: Workflow, output: str | Path | None) -> Path:
+    return Path(output).expanduser().resolve() if output else workflow.resolve(workflow.output).resolve()
+
+
+def prepare_run_dir(run_dir: Path) -> None:
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        probe = run_dir / ".write-test"
+        probe.write_text("ok")
+        probe.unlink()
+    except OSError as exc:
+        raise UserError(f"{run_dir}: cannot write the run directory ({exc.strerror})") from None
+
+
+class _Progress(Callback):
+    """Counts finished tasks of a local scheduler for a progress callback."""
+
+    def __init__(self, on_task):
+        super().__init__()
+        self.on_task = on_task
+
+    def _posttask(self, key, result, dsk, state, id):
+        self.on_task(result)
+
+
+def compute(graph: list, scheduler: str | None, workers: int | None, on_task) -> list[StageResult]:
+    """Run the graph on the threaded (default), processes, synchronous or a dask.distributed scheduler."""
+    if scheduler and "://" in scheduler:
+        from distributed import Client, as_completed
+
+        try:
+            client = Client(scheduler, timeout="10s")
+        except OSError as exc:
+            raise UserError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
+        with client:
+            futures = client.compute(graph)
+            for fut in as_completed(futures):
+                on_task(fut.result())
+            return [f.result() for f in futures]
+    name = scheduler or "threads"
+    if name not in ("threads", "processes", "synchronous", "sync"):
+        raise UserError(f"--scheduler {scheduler}: use threads, processes, synchronous or a tcp:// address")
+    kwargs = {"num_workers": workers} if workers else {}
+    with _Progress(on_task):
+        return list(dask.compute(*graph, scheduler=name, **kwargs))
+
+
+def _evaluate_clip(run_dir: Path, clip, summary: ClipSummary) -> Counts | None:
+    if clip.ground_truth is None:
+        return None
+    group = store.clip_group(run_dir, clip.name, mode="r")
+    total = Counts()
+    scored = 0
+    h, w = group.attrs["height"], group.attrs["width"]
+    for q, name in enumerate(group.attrs["query_names"]):
+        path = ground_truth_file(clip, name)
+        if path is None:
+            continue
+        gt = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        if gt.shape != (h, w):
+            gt = cv2.resize(gt, (w, h), interpolation=cv2.INTER_NEAREST)
+        total += confusion(group["instances"][q] > 0, gt)
+        scored += 1
+    if not scored:
+        return None
+    summary.metrics = {**total.as_dict(), "frames": scored}
+    return total
+
+
+def run_workflow(
+    workflow: Workflow,
+    *,
+    output: str | Path | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    force: bool = False,
+    on_start=None,
+    on_task=None,
+) -> RunSummary:
+    """Label every clip of a workflow and export the results.
+
+    ``on_start(n_tasks)`` and ``on_task(result)`` report progress. Raises
+    :class:`UserError` before anything is written for a bad workflow or path.
+    """
+    t0 = time.perf_counter()
+    if workflow.demo is not None:
+        from .demo import ensure_demo
+
+        d = workflow.demo
+        ensure_demo(workflow.resolve(d.directory), clips=d.clips, frames=d.frames, width=d.width,
+                    height=d.height, seed=d.seed)
+    clips = expand_clips(workflow)
+    run_dir = resolve_run_dir(workflow, output)
+    prepare_run_dir(run_dir)
+    method = workflow.method
+
+    summaries = {c.name: ClipSummary(c.name) for c in clips}
+    prints, plans = {}, []
+    for clip in clips:
+        try:
+            prints[clip.name] = fingerprint(clip)
+        except OSError as exc:
+            summaries[clip.name].status = "failed"
+            summaries[clip.name].error = f"{clip.path}: cannot read the source ({exc.strerror or exc})"
+            continue
+        plans.append(plan_clip(clip, method, prints[clip.name], workflow.resize))
+    graph = build_graph(run_dir, plans, method, prints, workflow.resize, force=force)
+    if on_start:
+        on_start(len(graph))
+    results = compute(graph, scheduler, workers, on_task or (lambda r: None))
+
+    for r in results:
+        s = summaries[r.clip]
+        s.stages[r.status] += 1
+        s.seconds[r.stage] += r.seconds
+        if r.status == "failed" and s.status == "ok":
+            s.status, s.error = "failed", f"{r.stage}: {r.error}"
+        elif r.status == "blocked" and s.status == "ok":
+            s.status, s.error = "failed", r.error
+    by_name = {c.name: c for c in clips}
+    pooled = Counts()
+    any_gt = False
+    for s in summaries.values():
+        if s.status != "ok":
+            continue
+        group = store.clip_group(run_dir, s.name, mode="r")
+        s.n_ofs = int(group["ofs"].shape[0])
+        s.queries = len(group.attrs["tfs"])
+        s.instances = int(sum(int(group["instances"][q].max()) for q in range(s.queries)))
+        counts = _evaluate_clip(run_dir, by_name[s.name], s)
+        if counts is not None:
+            pooled += counts
+            any_gt = True
+
+    manifest = {
+        "dynlabel": __version__,
+        "finished": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "workflow": {"name": workflow.name, "file": workflow.source, "preset": workflow.preset},
+        "settings": method.model_dump(mode="json"),
+        "export": workflow.export.model_dump(mode="json"),
+        "clips": [{**summaries[c.name].as_dict(), "source": c.describe()} for c in clips],
+        "metrics": pooled.as_dict() if any_gt else None,
+    }
+    atomic_write_json(run_dir / export.MANIFEST, manifest)
+    exported = export.export_coco(run_dir, overwrite=True)
+    export.export_masks(run_dir)
+    return RunSummary(run_dir, list(summaries.values()), time.perf_counter() - t0, exported,
+                      manifest["metrics"])

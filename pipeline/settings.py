@@ -1,0 +1,173 @@
+"""Typed settings of every step; the fields mirror the keyword arguments of :mod:`stages`.
+
+The defaults are the ``paper`` preset. Sizes in pixels (kernel sizes, areas, sigma)
+are meant at :class:`Scaling`'s reference resolution and are scaled with the frame
+size unless ``scaling.enabled`` is false.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class OFSSettings(_Strict):
+    """Which source frames become the OFS."""
+
+    every: int | None = Field(6, ge=1, description="keep every n-th source frame")
+    fps: float | None = Field(None, gt=0, description="or keep about this many frames per second")
+    max_frames: int | None = Field(None, ge=2, description="stop after this many OFS frames")
+
+    @model_validator(mode="after")
+    def _one_rate(self):
+        if self.every is not None and self.fps is not None:
+            raise ValueError("give one of `every` and `fps`, not both (set `every: null` to use fps)")
+        if self.every is None and self.fps is None:
+            raise ValueError("give one of `every` and `fps`")
+        return self
+
+
+class TFSSettings(_Strict):
+    """How the query frames are sampled from an OFS (see :func:`stages.sampling.sample_tfs`)."""
+
+    count: int = Field(5, ge=1)
+    method: Literal["even", "random", "stride"] = "even"
+    seed: int = 0
+    start: int = Field(2, ge=0)
+    step: int = Field(10, ge=1)
+    margin: int = Field(2, ge=0)
+
+
+class DifferenceSettings(_Strict):
+    intensity: Literal["grey", "colour"] = "grey"
+
+
+class ThresholdSettings(_Strict):
+    k: float = Field(1.0, ge=0, description="BDF threshold: mean + k x std of each ADF")
+
+
+class VotingSettings(_Strict):
+    tau_c: float = Field(0.65, gt=0, le=1, description="dynamic where votes > tau_c x |BDF|")
+
+
+def _odd_or_zero(value: int, name: str) -> int:
+    if value < 0 or (value and value % 2 == 0):
+        raise ValueError(f"`{name}` must be odd (or 0 for none), got {value}")
+    return value
+
+
+class SuperpixelSettings(_Strict):
+    n_segments: int = Field(400, ge=1)
+    compactness: float = Field(10.0, gt=0)
+    sigma: float = Field(1.0, ge=0, description="pixels at the reference resolution")
+    max_num_iter: int = Field(10, ge=1)
+    min_fraction: float = Field(0.05, ge=0, lt=1)
+    fill_holes: bool = True
+    fill_holes_before: bool = False
+    opening_size: int = Field(0, description="odd, pixels at the reference resolution; 0 for none")
+    opening_iterations: int = Field(1, ge=1)
+    opening_shape: Literal["rect", "ellipse", "cross"] = "ellipse"
+
+    @model_validator(mode="after")
+    def _odd(self):
+        _odd_or_zero(self.opening_size, "opening_size")
+        return self
+
+
+class MorphologySettings(_Strict):
+    kernel_size: int = Field(5, ge=1, description="odd, pixels at the reference resolution")
+    kernel_shape: Literal["rect", "ellipse", "cross"] = "rect"
+    iterations: int = Field(1, ge=1)
+    min_pixels: int = Field(200, ge=0, description="dynamic pixels a component needs, at the reference resolution")
+    fill_holes: bool = False
+    min_bbox_area: int = Field(0, ge=0, description="pixels^2 at the reference resolution")
+
+    @model_validator(mode="after")
+    def _odd(self):
+        if self.kernel_size % 2 == 0:
+            raise ValueError(f"`kernel_size` must be odd, got {self.kernel_size}")
+        return self
+
+
+class InstanceSettings(_Strict):
+    min_area: int = Field(20, ge=0, description="pixels at the reference resolution")
+    connectivity: Literal[4, 8] = 8
+
+
+class Scaling(_Strict):
+    """Pixel sizes are given at this resolution and scaled by sqrt(frame area / reference area)."""
+
+    enabled: bool = True
+    reference_width: int = Field(640, ge=1)
+    reference_height: int = Field(480, ge=1)
+
+    def factor(self, height: int, width: int) -> float:
+        if not self.enabled:
+            return 1.0
+        return math.sqrt((height * width) / (self.reference_height * self.reference_width))
+
+
+class MethodSettings(_Strict):
+    """Every setting of the labelling method, one section per step."""
+
+    ofs: OFSSettings = OFSSettings()
+    tfs: TFSSettings = TFSSettings()
+    difference: DifferenceSettings = DifferenceSettings()
+    threshold: ThresholdSettings = ThresholdSettings()
+    voting: VotingSettings = VotingSettings()
+    superpixels: SuperpixelSettings = SuperpixelSettings()
+    morphology: MorphologySettings = MorphologySettings()
+    instances: InstanceSettings = InstanceSettings()
+    scaling: Scaling = Scaling()
+
+
+METHOD_SECTIONS = tuple(MethodSettings.model_fields)
+
+
+def _odd_at_least(x: float, low: int = 1) -> int:
+    n = max(low, int(round(x)))
+    return n if n % 2 else n + 1
+
+
+def _scaled_odd(size: int, f: float) -> int:
+    return 0 if size == 0 else _odd_at_least(size * f)
+
+
+def superpixel_kwargs(s: SuperpixelSettings, scaling: Scaling, height: int, width: int) -> tuple[dict, dict]:
+    """Keyword arguments of :func:`stages.superpixels.slic_superpixels` and :func:`superpixel_mask`."""
+    f = scaling.factor(height, width)
+    slic_kw = dict(n_segments=s.n_segments, compactness=s.compactness, sigma=s.sigma * f, max_num_iter=s.max_num_iter)
+    mask_kw = dict(
+        min_fraction=s.min_fraction,
+        fill_holes=s.fill_holes,
+        fill_holes_before=s.fill_holes_before,
+        opening_size=_scaled_odd(s.opening_size, f),
+        opening_iterations=s.opening_iterations,
+        opening_shape=s.opening_shape,
+    )
+    return slic_kw, mask_kw
+
+
+def morphology_kwargs(s: MorphologySettings, scaling: Scaling, height: int, width: int) -> dict:
+    """Keyword arguments of :func:`stages.morphology.morphological_filter`."""
+    f = scaling.factor(height, width)
+    return dict(
+        kernel_size=_odd_at_least(s.kernel_size * f),
+        min_pixels=int(round(s.min_pixels * f * f)),
+        kernel_shape=s.kernel_shape,
+        iterations=s.iterations,
+        fill_holes=s.fill_holes,
+        min_bbox_area=int(round(s.min_bbox_area * f * f)),
+    )
+
+
+def instance_kwargs(s: InstanceSettings, scaling: Scaling, height: int, width: int) -> dict:
+    """Keyword arguments of :func:`stages.instances.label_instances`."""
+    f = scaling.factor(height, width)
+    return dict(min_area=int(round(s.min_area * f * f)), connectivity=s.connectivity)

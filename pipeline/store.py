@@ -1,0 +1,70 @@
+"""The zarr v3 store of a run: per clip the OFS stack and, per query frame, each step's result."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import zarr
+from zarr.codecs import BloscCodec
+
+STORE_NAME = "store.zarr"
+
+# name -> dtype of the per-query stacks (Q, H, W), one query per chunk
+QUERY_ARRAYS = {
+    "vote": "uint16",
+    "voted": "bool",
+    "superpixels": "int32",
+    "superpixel_mask": "bool",
+    "mask": "bool",
+    "instances": "int32",
+}
+
+
+def compressor():
+    return BloscCodec(cname="zstd", clevel=3, shuffle="bitshuffle")
+
+
+def store_path(run_dir: Path) -> Path:
+    return Path(run_dir) / STORE_NAME
+
+
+def open_store(run_dir: Path, mode: str = "r+") -> zarr.Group:
+    return zarr.open_group(store_path(run_dir), mode=mode)
+
+
+def clip_group(run_dir: Path, clip: str, mode: str = "r+") -> zarr.Group:
+    return zarr.open_group(store_path(run_dir) / "clips" / clip, mode=mode)
+
+
+def create_clip(run_dir: Path, clip: str, n_ofs: int, height: int, width: int, n_queries: int) -> zarr.Group:
+    """(Re)create a clip's arrays; every earlier result of the clip is dropped."""
+    root = zarr.open_group(store_path(run_dir), mode="a")
+    clips = root.require_group("clips")
+    group = clips.create_group(clip, overwrite=True)
+    group.create_array(
+        "ofs",
+        shape=(n_ofs, height, width, 3),
+        chunks=(1, height, width, 3),
+        dtype="uint8",
+        compressors=compressor(),
+        fill_value=0,
+    )
+    for name, dtype in QUERY_ARRAYS.items():
+        group.create_array(
+            name,
+            shape=(n_queries, height, width),
+            chunks=(1, height, width),
+            dtype=dtype,
+            compressors=compressor(),
+            fill_value=0,
+        )
+    return group
+
+
+def read_query(group: zarr.Group, name: str, q: int) -> np.ndarray:
+    return group[name][q]
+
+
+def write_query(group: zarr.Group, name: str, q: int, value: np.ndarray) -> None:
+    group[name][q] = value

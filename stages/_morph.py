@@ -1,0 +1,25 @@
+"""Structuring elements shared by the superpixel and morphology steps."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import cv2
+import numpy as np
+
+KernelShape = Literal["rect", "ellipse", "cross"]
+_SHAPES = {"rect": cv2.MORPH_RECT, "ellipse": cv2.MORPH_ELLIPSE, "cross": cv2.MORPH_CROSS}
+
+
+def structuring_element(size: int, shape: KernelShape = "rect") -> np.ndarray:
+    """A ``size`` x ``size`` uint8 structuring element; ``size`` must be odd and positive."""
+    if size < 1 or size % 2 == 0:
+        raise ValueError(f"kernel size must be odd and positive, got {size}")
+    if shape not in _SHAPES:
+        raise ValueError(f"unknown kernel shape {shape!r}; use one of {sorted(_SHAPES)}")
+    return cv2.getStructuringElement(_SHAPES[shape], (size, size))
+
+
+def check_mask(mask: np.ndarray, name: str = "mask") -> None:
+    if mask.ndim != 2 or mask.dtype != bool:
+        raise ValueError(f"{name} must be a 2-D bool array, got {mask.shape} {mask.dtype}")
