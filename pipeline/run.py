@@ -149,6 +149,7 @@ def run_workflow(
     run_dir = resolve_run_dir(workflow, output)
     prepare_run_dir(run_dir)
     method = workflow.method
+    store.init_store(run_dir, {"dynlabel": __version__, "workflow": workflow.name})
 
     summaries = {c.name: ClipSummary(c.name) for c in clips}
     prints, plans = {}, []

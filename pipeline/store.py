@@ -37,11 +37,20 @@ def clip_group(run_dir: Path, clip: str, mode: str = "r+") -> zarr.Group:
     return zarr.open_group(store_path(run_dir) / "clips" / clip, mode=mode)
 
 
+def init_store(run_dir: Path, attrs: dict) -> None:
+    """Create the run's root group and its ``clips`` group, before any task runs.
+
+    Tasks then only (re)create their own clip's group, so that no two tasks write one
+    metadata document.
+    """
+    root = zarr.open_group(store_path(run_dir), mode="a")
+    root.attrs.update(attrs)
+    root.require_group("clips")
+
+
 def create_clip(run_dir: Path, clip: str, n_ofs: int, height: int, width: int, n_queries: int) -> zarr.Group:
     """(Re)create a clip's arrays; every earlier result of the clip is dropped."""
-    root = zarr.open_group(store_path(run_dir), mode="a")
-    clips = root.require_group("clips")
-    group = clips.create_group(clip, overwrite=True)
+    group = zarr.open_group(store_path(run_dir) / "clips" / clip, mode="w")
     group.create_array(
         "ofs",
         shape=(n_ofs, height, width, 3),
