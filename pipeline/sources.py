@@ -98,9 +98,11 @@ def expand_clips(workflow) -> list[Clip]:
         pattern = str(workflow.resolve(spec.path))
         matches = natsorted(glob.glob(pattern)) if glob.has_magic(pattern) else [pattern]
         matches = [m for m in matches if os.path.exists(m)]
+        if glob.has_magic(pattern):  # a glob takes the videos and folders it matches, nothing else
+            matches = [m for m in matches if os.path.isdir(m) or Path(m).suffix.lower() in VIDEO_SUFFIXES]
         if not matches:
-            what = "glob matches nothing" if glob.has_magic(pattern) else "no such file or folder"
-            problems.append(f"{field}: {what}: {pattern}")
+            what = "glob matches no video or folder" if glob.has_magic(pattern) else "no such file or folder"
+            problems.append(f"{field}: {what}: {pattern} (data/README.md says how to add clips)")
             continue
         gt_override = workflow.resolve(spec.ground_truth) if spec.ground_truth else None
         if gt_override is not None and not gt_override.is_dir():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+import os
 from pathlib import Path
 from typing import Any, Literal
 
@@ -93,7 +94,7 @@ class Workflow(_Strict):
     def resolve(self, path: str) -> Path:
         """A path of the workflow file, relative to the file's folder."""
         p = Path(path).expanduser()
-        return p if p.is_absolute() else (self.base_dir / p)
+        return Path(os.path.normpath(p if p.is_absolute() else self.base_dir / p))
 
 
 _TOP_FIELDS = [f for f in Workflow.model_fields if f not in ("method", "source")]
@@ -168,6 +169,9 @@ def parse_workflow(data: Any, source: str | Path = "<workflow>") -> Workflow:
             problems.append(f"{section}: must be a mapping of settings")
     if problems:
         raise WorkflowError(source, problems)
+    ofs = method.get("ofs", {})
+    if ofs.get("fps") is not None and "every" not in ofs:  # a rate in frames per second replaces the step
+        method["ofs"] = {**ofs, "every": None}
     data["method"] = _deep_merge(PRESETS[preset], method)
     data["source"] = str(source)
     try:

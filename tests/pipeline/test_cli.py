@@ -28,7 +28,7 @@ def run(*args):
         ({"clips": [{"path": "x"}], "tfs": {"methd": "even"}}, "tfs.methd: unknown key; did you mean `method`?"),
         ({"clips": []}, "clips: List should have at least 1 item"),
         ({"clip": [{"path": "x"}]}, "clip: unknown key; did you mean `clips`?"),
-        ({"clips": [{"path": "missing/*.mp4"}]}, "clips.0.path: glob matches nothing"),
+        ({"clips": [{"path": "missing/*.mp4"}]}, "clips.0.path: glob matches no video or folder"),
         ({"clips": [{"path": "missing.mp4"}]}, "clips.0.path: no such file or folder"),
     ],
 )
