@@ -53,6 +53,8 @@ def run(
         Optional[str], typer.Option(help="threads (default), processes, synchronous, or a dask.distributed address")
     ] = None,
     force: Annotated[bool, typer.Option(help="recompute everything")] = False,
+    only: Annotated[Optional[list[str]], typer.Option(help="run only this clip (a name or glob; repeatable)")] = None,
+    fail_fast: Annotated[bool, typer.Option(help="stop at the first failed clip")] = False,
     progress: Annotated[bool, typer.Option(help="show a progress bar")] = True,
 ):
     """Label every clip of WORKFLOW and export COCO instances and masks."""
@@ -65,6 +67,10 @@ def run(
                        console=err, disable=not progress, transient=False)
         state = {}
 
+        def on_plan(reasons):
+            for line in reasons:
+                err.print(f"recomputing {line}", soft_wrap=True, markup=False)
+
         def on_start(n):
             state["task"] = bar.add_task(f"labelling {wf.name}", total=n)
 
@@ -73,12 +79,14 @@ def run(
 
         with bar:
             summary = run_workflow(wf, output=output, scheduler=scheduler, workers=workers, force=force,
-                                   on_start=on_start, on_task=on_task)
+                                   only=only, fail_fast=fail_fast, on_plan=on_plan, on_start=on_start,
+                                   on_task=on_task)
     except UserError as exc:
         _fail(exc)
     out.print(_summary_table(summary))
     for c in summary.failed:
-        err.print(f"[red]failed:[/red] clip {c.name}: {c.error}", soft_wrap=True)
+        label = "[red]failed:[/red]" if c.status == "failed" else "[yellow]not run:[/yellow]"
+        err.print(f"{label} clip {c.name}: {c.error}", soft_wrap=True)
     if summary.metrics:
         m = summary.metrics
         out.print(f"masks against ground truth: precision {_fmt(m['precision'])}, recall {_fmt(m['recall'])}, "
@@ -86,8 +94,46 @@ def run(
     for p in summary.exported:
         out.print(f"wrote {p}")
     out.print(f"finished in {summary.seconds:.1f} s")
-    if summary.failed:
+    if any(c.status == "failed" for c in summary.clips) or summary.stopped_by:
         raise typer.Exit(1)
+
+
+@app.command()
+def status(
+    workflow: Annotated[Path, typer.Argument(help="workflow YAML file")],
+    output: Annotated[Optional[Path], typer.Option("--output", "-o", help="run directory (overrides `output:`)")] = None,
+):
+    """Per clip and stage: done, stale (why), missing or failed (the error), and totals."""
+    from collections import Counter
+
+    from .records import Records
+    from .run import plan_workflow, resolve_run_dir
+    from .status import clip_states, summarize
+    from .workflow import load_workflow
+
+    try:
+        wf = load_workflow(workflow)
+        run_dir = resolve_run_dir(wf, output)
+        clips, summaries, _, plans = plan_workflow(wf, run_dir)
+    except UserError as exc:
+        _fail(exc)
+    records = Records(run_dir)
+    table = Table(title=f"status of {run_dir}")
+    for col in ("clip", "stage", "state", "detail"):
+        table.add_column(col)
+    colours = {"done": "green", "stale": "yellow", "missing": "white", "failed": "red"}
+    totals: Counter = Counter()
+    for plan in plans:
+        states = clip_states(records, plan)
+        totals.update(s.state for s in states)
+        for clip, stage, state, detail in summarize(states):
+            table.add_row(clip, stage, f"[{colours[state]}]{state}[/{colours[state]}]", detail)
+    for s in summaries.values():
+        if s.status == "failed":
+            totals["failed"] += 1
+            table.add_row(s.name, "ingest", "[red]failed[/red]", s.error or "")
+    out.print(table)
+    out.print("totals: " + ", ".join(f"{totals[k]} {k}" for k in ("done", "stale", "missing", "failed")))
 
 
 @export_app.command("coco")

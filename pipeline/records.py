@@ -62,7 +62,25 @@ class Records:
         return rec is not None and rec.get("key") == key
 
     def write(self, clip: str, stage: str, key: str, q: int | None = None, **info) -> None:
-        atomic_write_json(self.path(clip, stage, q), {"key": key, "stage": stage, "clip": clip, "query": q, **info})
+        """Record a result; call it only after the result's data is written."""
+        self.failure_path(clip, stage, q).unlink(missing_ok=True)
+        atomic_write_json(
+            self.path(clip, stage, q),
+            {"key": key, "stage": stage, "version": STAGE_VERSIONS[stage], "clip": clip, "query": q, **info},
+        )
+
+    def failure_path(self, clip: str, stage: str, q: int | None = None) -> Path:
+        p = self.path(clip, stage, q)
+        return p.with_name(p.stem + ".failed.json")
+
+    def write_failure(self, clip: str, stage: str, key: str, q: int | None, error: str) -> None:
+        atomic_write_json(self.failure_path(clip, stage, q), {"key": key, "stage": stage, "query": q, "error": error})
+
+    def read_failure(self, clip: str, stage: str, q: int | None = None) -> dict | None:
+        try:
+            return json.loads(self.failure_path(clip, stage, q).read_text(encoding="utf-8"))
+        except (FileNotFoundError, json.JSONDecodeError):
+            return None
 
     def forget_clip(self, clip: str) -> None:
         folder = self.root / clip

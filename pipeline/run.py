@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as _dt
+import fnmatch
 import time
 from collections import defaultdict
 from contextlib import contextmanager
@@ -18,7 +19,10 @@ from .errors import UserError
 from .graph import build_graph, plan_clip
 from .metrics import Counts, confusion
 from .records import atomic_write_json
+from .lock import RunLock
+from .records import Records
 from .sources import expand_clips, fingerprint, ground_truth_file
+from .status import clip_states, recompute_reasons
 from .tasks import StageResult
 from .workflow import Workflow
 
@@ -48,6 +52,7 @@ class RunSummary:
     seconds: float
     exported: list[Path]
     metrics: dict | None = None
+    stopped_by: StageResult | None = None
 
     @property
     def failed(self) -> list[ClipSummary]:
@@ -68,8 +73,12 @@ def prepare_run_dir(run_dir: Path) -> None:
         raise UserError(f"{run_dir}: cannot write the run directory ({exc.strerror})") from None
 
 
+class FailFast(Exception):
+    """Raised from the progress callback to stop a run at its first failed clip."""
+
+
 class _Progress(Callback):
-    """Counts finished tasks of a local scheduler for a progress callback."""
+    """Hands each finished task's result of a local scheduler to a callback."""
 
     def __init__(self, on_task):
         super().__init__()
@@ -79,8 +88,13 @@ class _Progress(Callback):
         self.on_task(result)
 
 
-def compute(graph: list, scheduler: str | None, workers: int | None, on_task) -> list[StageResult]:
-    """Run the graph on the threaded (default), processes, synchronous or a dask.distributed scheduler."""
+def compute(graph: list, scheduler: str | None, workers: int | None, on_task) -> None:
+    """Run the graph on the threaded (default), processes, synchronous or a dask.distributed scheduler.
+
+    Results reach ``on_task`` as they finish; an exception it raises stops the run.
+    """
+    if not graph:
+        return
     if scheduler and "://" in scheduler:
         from distributed import Client, as_completed
 
@@ -90,15 +104,18 @@ def compute(graph: list, scheduler: str | None, workers: int | None, on_task) ->
             raise UserError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
         with client:
             futures = client.compute(graph)
-            for fut in as_completed(futures):
-                on_task(fut.result())
-            return [f.result() for f in futures]
+            try:
+                for fut in as_completed(futures):
+                    on_task(fut.result())
+            finally:
+                client.cancel(futures)
+        return
     name = scheduler or "threads"
     if name not in ("threads", "processes", "synchronous", "sync"):
         raise UserError(f"--scheduler {scheduler}: use threads, processes, synchronous or a tcp:// address")
     kwargs = {"num_workers": workers} if workers else {}
     with _Progress(on_task):
-        return list(dask.compute(*graph, scheduler=name, **kwargs))
+        dask.compute(*graph, scheduler=name, **kwargs)
 
 
 def _evaluate_clip(run_dir: Path, clip, summary: ClipSummary) -> Counts | None:
@@ -123,6 +140,31 @@ def _evaluate_clip(run_dir: Path, clip, summary: ClipSummary) -> Counts | None:
     return total
 
 
+def known_clips(run_dir: Path) -> frozenset[str]:
+    folder = run_dir / "records"
+    return frozenset(p.name for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else frozenset()
+
+
+def plan_workflow(workflow: Workflow, run_dir: Path):
+    """Clips, fingerprints and plans of a workflow; a clip whose source cannot be read is failed."""
+    clips = expand_clips(workflow, known_clips(run_dir))
+    summaries = {c.name: ClipSummary(c.name) for c in clips}
+    prints, plans = {}, []
+    for clip in clips:
+        try:
+            prints[clip.name] = fingerprint(clip)
+        except OSError as exc:
+            gone = not clip.path.exists()
+            summaries[clip.name].status = "failed"
+            summaries[clip.name].error = (
+                f"ingest: {clip.path}: source removed since the last run" if gone
+                else f"ingest: {clip.path}: cannot read the source ({exc.strerror or exc})"
+            )
+            continue
+        plans.append(plan_clip(clip, workflow.method, prints[clip.name], workflow.resize))
+    return clips, summaries, prints, plans
+
+
 def run_workflow(
     workflow: Workflow,
     *,
@@ -130,13 +172,18 @@ def run_workflow(
     scheduler: str | None = None,
     workers: int | None = None,
     force: bool = False,
+    only: list[str] | None = None,
+    fail_fast: bool = False,
+    on_plan=None,
     on_start=None,
     on_task=None,
 ) -> RunSummary:
     """Label every clip of a workflow and export the results.
 
-    ``on_start(n_tasks)`` and ``on_task(result)`` report progress. Raises
-    :class:`UserError` before anything is written for a bad workflow or path.
+    ``on_plan(reasons)`` gets the lines saying why stored results are recomputed;
+    ``on_start(n_tasks)`` and ``on_task(result)`` report progress. ``only`` takes clip
+    names or globs of them. Raises :class:`UserError` before anything is written for a
+    bad workflow or path, or when another run holds the run directory.
     """
     t0 = time.perf_counter()
     if workflow.demo is not None:
@@ -145,27 +192,54 @@ def run_workflow(
         d = workflow.demo
         ensure_demo(workflow.resolve(d.directory), clips=d.clips, frames=d.frames, width=d.width,
                     height=d.height, seed=d.seed)
-    clips = expand_clips(workflow)
     run_dir = resolve_run_dir(workflow, output)
+    clips, summaries, prints, plans = plan_workflow(workflow, run_dir)
+    if only:
+        unknown = [o for o in only if not any(fnmatch.fnmatchcase(c.name, o) for c in clips)]
+        if unknown:
+            names = ", ".join(c.name for c in clips)
+            raise UserError(f"--only {unknown[0]}: no clip of {workflow.source} has that name (clips: {names})")
     prepare_run_dir(run_dir)
+    with RunLock(run_dir):
+        return _run_locked(workflow, run_dir, clips, summaries, prints, plans, t0, scheduler=scheduler,
+                           workers=workers, force=force, only=only, fail_fast=fail_fast, on_plan=on_plan,
+                           on_start=on_start, on_task=on_task)
+
+
+def _selected(name: str, only: list[str] | None) -> bool:
+    return not only or any(fnmatch.fnmatchcase(name, o) for o in only)
+
+
+def _run_locked(workflow, run_dir, clips, summaries, prints, plans, t0, *, scheduler, workers, force, only,
+                fail_fast, on_plan, on_start, on_task) -> RunSummary:
     method = workflow.method
     store.init_store(run_dir, {"dynlabel": __version__, "workflow": workflow.name})
+    records = Records(run_dir)
+    chosen = [p for p in plans if _selected(p.clip.name, only)]
+    if on_plan and not force:
+        states = [s for p in chosen for s in clip_states(records, p)]
+        on_plan(recompute_reasons(states))
+    results: list[StageResult] = []
 
-    summaries = {c.name: ClipSummary(c.name) for c in clips}
-    prints, plans = {}, []
-    for clip in clips:
-        try:
-            prints[clip.name] = fingerprint(clip)
-        except OSError as exc:
-            summaries[clip.name].status = "failed"
-            summaries[clip.name].error = f"{clip.path}: cannot read the source ({exc.strerror or exc})"
-            continue
-        plans.append(plan_clip(clip, method, prints[clip.name], workflow.resize))
-    graph = build_graph(run_dir, plans, method, prints, workflow.resize, force=force)
+    def collect(result: StageResult):
+        results.append(result)
+        if on_task:
+            on_task(result)
+        if fail_fast and result.status == "failed":
+            raise FailFast(result)
+
+    graph = build_graph(run_dir, chosen, method, prints, workflow.resize, force=force)
     if on_start:
         on_start(len(graph))
-    results = compute(graph, scheduler, workers, on_task or (lambda r: None))
-
+    stopped = None
+    try:
+        compute(graph, scheduler, workers, collect)
+    except FailFast as exc:
+        stopped = exc.args[0]
+    for plan in plans:  # clips left out by --only count as done when all their records match
+        if plan not in chosen:
+            for s in clip_states(records, plan):
+                results.append(StageResult(s.clip, s.stage, s.query, "reused" if s.state == "done" else "not run"))
     for r in results:
         s = summaries[r.clip]
         s.stages[r.status] += 1
@@ -174,6 +248,12 @@ def run_workflow(
             s.status, s.error = "failed", f"{r.stage}: {r.error}"
         elif r.status == "blocked" and s.status == "ok":
             s.status, s.error = "failed", r.error
+    expected = {p.clip.name: len(p.stages) for p in plans}
+    for s in summaries.values():
+        if s.status == "ok" and sum(v for k, v in s.stages.items() if k in ("done", "reused")) < expected.get(s.name, 0):
+            s.status = "not run"
+            s.error = "stopped by --fail-fast" if stopped else "left out by --only"
+
     by_name = {c.name: c for c in clips}
     pooled = Counts()
     any_gt = False
@@ -202,4 +282,4 @@ def run_workflow(
     exported = export.export_coco(run_dir, overwrite=True)
     export.export_masks(run_dir)
     return RunSummary(run_dir, list(summaries.values()), time.perf_counter() - t0, exported,
-                      manifest["metrics"])
+                      manifest["metrics"], stopped_by=stopped)

@@ -82,8 +82,11 @@ def source_frame_count(kind: str, path: Path) -> int:
         cap.release()
 
 
-def expand_clips(workflow) -> list[Clip]:
+def expand_clips(workflow, known: frozenset[str] = frozenset()) -> list[Clip]:
     """All clips of a workflow, with globs expanded and long recordings cut into segments.
+
+    ``known`` names the clips an earlier run in the run directory holds: such a clip whose
+    path has gone is kept (it then fails as "source removed") rather than refused.
 
     Raises
     ------
@@ -100,6 +103,13 @@ def expand_clips(workflow) -> list[Clip]:
         matches = [m for m in matches if os.path.exists(m)]
         if glob.has_magic(pattern):  # a glob takes the videos and folders it matches, nothing else
             matches = [m for m in matches if os.path.isdir(m) or Path(m).suffix.lower() in VIDEO_SUFFIXES]
+        if not matches and not glob.has_magic(pattern):
+            gone = Path(pattern)
+            name = safe_name(spec.name or gone.stem or gone.name)
+            if name in known and not spec.segment:
+                kind = "video" if gone.suffix.lower() in VIDEO_SUFFIXES else "images"
+                clips.append(Clip(name, kind, gone, spec.start, spec.stop, None))
+                continue
         if not matches:
             what = "glob matches no video or folder" if glob.has_magic(pattern) else "no such file or folder"
             problems.append(f"{field}: {what}: {pattern} (data/README.md says how to add clips)")

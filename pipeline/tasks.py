@@ -50,7 +50,8 @@ class StageTask:
     stage: str
     key: str
     query: int | None = None
-    settings: object = None  # the section(s) of MethodSettings the stage uses
+    settings: object = None  # the MethodSettings of the run
+    basis: dict | None = None  # inputs and settings behind the key, kept in the record
     force: bool = False
 
 
@@ -63,15 +64,17 @@ def _guarded(task: StageTask, upstream: StageResult | None, body) -> StageResult
     t0 = time.perf_counter()
     try:
         info = body(records) or {}
-    except ClipError as exc:
-        return StageResult(task.clip.name, task.stage, task.query, "failed", time.perf_counter() - t0, str(exc))
-    except Exception as exc:  # a bug or an unexpected input: keep the other clips going
-        last = traceback.extract_tb(exc.__traceback__)[-1]
-        where = f" ({Path(last.filename).name}:{last.lineno})"
-        msg = f"{type(exc).__name__}: {exc}{where}"
+    except Exception as exc:  # a bad input or a bug: record it and keep the other clips going
+        if isinstance(exc, ClipError):
+            msg = str(exc)
+        else:
+            last = traceback.extract_tb(exc.__traceback__)[-1]
+            msg = f"{type(exc).__name__}: {exc} ({Path(last.filename).name}:{last.lineno})"
+        records.write_failure(task.clip.name, task.stage, task.key, task.query, msg)
         return StageResult(task.clip.name, task.stage, task.query, "failed", time.perf_counter() - t0, msg)
     seconds = time.perf_counter() - t0
-    records.write(task.clip.name, task.stage, task.key, task.query, seconds=round(seconds, 4), **info)
+    records.write(task.clip.name, task.stage, task.key, task.query, seconds=round(seconds, 4),
+                  **(task.basis or {}), **info)
     return StageResult(task.clip.name, task.stage, task.query, "done", seconds)
 
 
