@@ -231,7 +231,7 @@ def _iter_source(clip: Clip, step: int):
         stop = len(files) if clip.stop is None else min(clip.stop, len(files))
         for i in range(clip.start, stop, step):
             f = files[i]
-            yield i, f.stem, cv2.imread(str(f), cv2.IMREAD_COLOR), f
+            yield i, safe_name(f.stem), cv2.imread(str(f), cv2.IMREAD_COLOR), f
         return
     cap = cv2.VideoCapture(str(clip.path))
     try:
@@ -245,14 +245,22 @@ def _iter_source(clip: Clip, step: int):
             else:  # no exact seek in this container: grab up to the start
                 cap.release()
                 cap = cv2.VideoCapture(str(clip.path))
+        announced = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
         while clip.stop is None or i < clip.stop:
             keep = i >= clip.start and (i - clip.start) % step == 0
             if keep:
                 ok, bgr = cap.read()
-                if not ok:
-                    return
-                yield i, f"frame_{i:06d}", bgr, f"{clip.path} frame {i}"
-            elif not cap.grab():
+                if ok:
+                    yield i, f"frame_{i:06d}", bgr, f"{clip.path} frame {i}"
+            else:
+                ok = cap.grab()
+            if not ok:
+                expected = announced if clip.stop is None else min(announced, clip.stop)
+                if announced > 0 and i < expected - max(2, expected // 100):
+                    raise ClipError(
+                        f"{clip.path}: the video stops decoding at frame {i} of the {announced} its container "
+                        "announces (truncated or corrupt)"
+                    )
                 return
             i += 1
     finally:
