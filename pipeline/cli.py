@@ -9,7 +9,13 @@ from typing import Annotated, Optional
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+)
 from rich.table import Table
 
 from .errors import UserError
@@ -134,6 +140,43 @@ def status(
             table.add_row(s.name, "ingest", "[red]failed[/red]", s.error or "")
     out.print(table)
     out.print("totals: " + ", ".join(f"{totals[k]} {k}" for k in ("done", "stale", "missing", "failed")))
+
+
+@app.command()
+def evaluate(
+    predictions: Annotated[Path, typer.Argument(help="a run directory, or a folder of predicted PNG masks")],
+    gt: Annotated[Path, typer.Option("--gt", help="ground truth: a CDnet folder, Cityscapes gtFine, masks, or a COCO JSON")],
+    format: Annotated[str, typer.Option("--format", "-f", help="cdnet, cityscapes, masks or coco")] = "cdnet",
+    output: Annotated[Optional[Path], typer.Option("--output", "-o", help="folder for JSON and CSV (default: PREDICTIONS)")] = None,
+    categories: Annotated[
+        str, typer.Option(help="Cityscapes categories fused into `dynamic` (comma-separated), with the `dynamic` label")
+    ] = "human,vehicle",
+):
+    """Score masks against ground truth: pooled precision, recall, F1 and the mean per-frame F1."""
+    from .evaluate import evaluate as run_evaluate
+    from .evaluate import write_results
+
+    try:
+        cats = tuple(c.strip() for c in categories.split(",") if c.strip())
+        result = run_evaluate(predictions, gt, format, categories=cats)
+        written = write_results(result, output or predictions)
+    except UserError as exc:
+        _fail(exc)
+    table = Table(title=f"{predictions} against {gt} ({format})")
+    for col in ("level", "name", "frames", "TP", "FP", "FN", "precision", "recall", "F1", "mean frame F1"):
+        table.add_column(col, justify="left" if col in ("level", "name") else "right")
+
+    def row(level, name, s):
+        table.add_row(level, name, str(s["frames"]), str(s["tp"]), str(s["fp"]), str(s["fn"]), _fmt(s["precision"]),
+                      _fmt(s["recall"]), _fmt(s["f1"]), _fmt(s["mean_frame_f1"]))
+
+    for level in ("clips", "sequences"):
+        for name, s in result[level].items():
+            row(level[:-1], name, s)
+    row("overall", "", result["overall"])
+    out.print(table)
+    for p in written:
+        out.print(f"wrote {p}")
 
 
 @export_app.command("coco")

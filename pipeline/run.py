@@ -6,22 +6,20 @@ import datetime as _dt
 import fnmatch
 import time
 from collections import defaultdict
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import cv2
 import dask
 from dask.callbacks import Callback
 
 from . import __version__, export, store
 from .errors import UserError
+from .evaluate import Prediction, score_cdnet, score_masks, summarize
 from .graph import build_graph, plan_clip
-from .metrics import Counts, confusion
-from .records import atomic_write_json
 from .lock import RunLock
-from .records import Records
-from .sources import expand_clips, fingerprint, ground_truth_file
+from .metrics import Counts
+from .records import Records, atomic_write_json
+from .sources import expand_clips, fingerprint
 from .status import clip_states, recompute_reasons
 from .tasks import StageResult
 from .workflow import Workflow
@@ -119,24 +117,20 @@ def compute(graph: list, scheduler: str | None, workers: int | None, on_task) ->
 
 
 def _evaluate_clip(run_dir: Path, clip, summary: ClipSummary) -> Counts | None:
+    """Score a clip's masks against its ground truth with :mod:`pipeline.evaluate`'s rules."""
     if clip.ground_truth is None:
         return None
     group = store.clip_group(run_dir, clip.name, mode="r")
-    total = Counts()
-    scored = 0
-    h, w = group.attrs["height"], group.attrs["width"]
-    for q, name in enumerate(group.attrs["query_names"]):
-        path = ground_truth_file(clip, name)
-        if path is None:
-            continue
-        gt = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-        if gt.shape != (h, w):
-            gt = cv2.resize(gt, (w, h), interpolation=cv2.INTER_NEAREST)
-        total += confusion(group["instances"][q] > 0, gt)
-        scored += 1
-    if not scored:
+    preds = [Prediction(clip.name, name, group["instances"][q] > 0)
+             for q, name in enumerate(group.attrs["query_names"])]
+    gt = clip.ground_truth
+    scores = list(score_cdnet(preds, gt.parent) if gt.name == "groundtruth" else score_masks(preds, gt))
+    if not scores:
         return None
-    summary.metrics = {**total.as_dict(), "frames": scored}
+    summary.metrics = summarize(scores)
+    total = Counts()
+    for sc in scores:
+        total += sc.counts
     return total
 
 

@@ -276,15 +276,3 @@ def video_fps(clip: Clip) -> float | None:
     finally:
         cap.release()
     return fps if fps and fps > 0 else None
-
-
-def ground_truth_file(clip: Clip, frame_name: str) -> Path | None:
-    """The ground-truth mask of a frame: CDnet's ``gt000123.png`` for ``in000123``, else the same stem."""
-    if clip.ground_truth is None:
-        return None
-    candidates = []
-    m = re.fullmatch(r"in(\d+)", frame_name)
-    if m:
-        candidates.append(clip.ground_truth / f"gt{m.group(1)}.png")
-    candidates += [clip.ground_truth / f"{frame_name}{s}" for s in (".png", ".bmp", ".tif")]
-    return next((c for c in candidates if c.is_file()), None)

@@ -1,14 +1,12 @@
 """Resume: only what changed is recomputed, a killed run finishes with identical outputs."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
 import time
 
 import cv2
-import numpy as np
 import pytest
 import yaml
 
