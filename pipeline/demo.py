@@ -2,7 +2,9 @@
 
 Each clip: a textured background, sensor noise, a slow global lighting drift, and several
 moving objects of different shapes, sizes and speeds, one of which stops for a while. The
-ground truth marks every object pixel of every frame 255 and everything else 0.
+ground truth marks every object pixel of every frame 255 and everything else 0. Optionally
+objects cast shadows (ground truth 50, CDnet's "shadow", a negative) and the camera shakes
+(a random translation per frame).
 """
 
 from __future__ import annotations
@@ -73,6 +75,15 @@ def _objects(rng: np.random.Generator, width: int, height: int, frames: int) -> 
     return out
 
 
+def _shadow(shape: tuple[int, int], obj: MovingObject, t: int) -> np.ndarray:
+    """A soft-edged ellipse below and behind the object, as from a low sun."""
+    cx, cy = obj.centre(t)
+    w, h = obj.size
+    out = np.zeros(shape, np.uint8)
+    cv2.ellipse(out, (int(cx + w * 0.25), int(cy + h * 0.55)), (int(w * 0.6), max(2, int(h * 0.3))), 0, 0, 360, 1, -1)
+    return out.astype(bool)
+
+
 def _draw(canvas: np.ndarray, mask: np.ndarray, obj: MovingObject, t: int, texture: np.ndarray) -> None:
     cx, cy = obj.centre(t)
     w, h = obj.size
@@ -89,27 +100,53 @@ def _draw(canvas: np.ndarray, mask: np.ndarray, obj: MovingObject, t: int, textu
     mask |= sel
 
 
-def generate_clip(folder: Path, *, frames: int = 90, width: int = 320, height: int = 240, seed: int = 0) -> None:
-    """Write ``folder/input/in%06d.png`` and ``folder/groundtruth/gt%06d.png`` (frames from 1)."""
+def generate_clip(
+    folder: Path,
+    *,
+    frames: int = 90,
+    width: int = 320,
+    height: int = 240,
+    seed: int = 0,
+    shadows: bool = False,
+    shake: float = 0.0,
+) -> None:
+    """Write ``folder/input/in%06d.png`` and ``folder/groundtruth/gt%06d.png`` (frames from 1).
+
+    ``shadows`` darkens a region beside every object (ground truth 50); ``shake`` is the
+    standard deviation in pixels of a random camera translation per frame.
+    """
     rng = np.random.default_rng(seed)
     background = _background(rng, width, height)
     objects = _objects(rng, width, height, frames)
     textures = [cv2.GaussianBlur(rng.normal(0, 14, (height, width)).astype(np.float32), (0, 0), 1.0) for _ in objects]
+    shake_rng = np.random.default_rng(seed + 7919)  # its own stream: the scene is the same with or without shake
     (folder / "input").mkdir(parents=True, exist_ok=True)
     (folder / "groundtruth").mkdir(parents=True, exist_ok=True)
     for t in range(frames):
         canvas = background.copy()
         gt = np.zeros((height, width), bool)
+        shade = np.zeros((height, width), bool)
+        if shadows:
+            for obj in objects:
+                shade |= _shadow(gt.shape, obj, t)
+            canvas[shade] *= 0.55
         for obj, tex in zip(objects, textures):
             _draw(canvas, gt, obj, t, tex)
+        labels = np.where(gt, 255, np.where(shade, 50, 0)).astype(np.uint8)
+        if shake:
+            dx, dy = shake_rng.normal(0, shake, 2)
+            m = np.float32([[1, 0, dx], [0, 1, dy]])
+            canvas = cv2.warpAffine(canvas, m, (width, height), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+            labels = cv2.warpAffine(labels, m, (width, height), flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_REFLECT)
         gain = 1.0 + 0.06 * np.sin(2 * np.pi * t / frames)  # slow global lighting drift
         frame = canvas * gain + rng.normal(0, 3.0, canvas.shape)  # sensor noise
         rgb = np.clip(frame, 0, 255).astype(np.uint8)
         cv2.imwrite(str(folder / "input" / f"in{t + 1:06d}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-        cv2.imwrite(str(folder / "groundtruth" / f"gt{t + 1:06d}.png"), gt.astype(np.uint8) * 255)
+        cv2.imwrite(str(folder / "groundtruth" / f"gt{t + 1:06d}.png"), labels)
 
 
-def ensure_demo(directory: Path, *, clips: int, frames: int, width: int, height: int, seed: int) -> list[Path]:
+def ensure_demo(directory: Path, *, clips: int, frames: int, width: int, height: int, seed: int,
+                shadows: bool = False, shake: float = 0.0) -> list[Path]:
     """Generate the demo clips that are missing (a clip is complete when its last GT file exists)."""
     made = []
     for k in range(clips):
@@ -118,6 +155,7 @@ def ensure_demo(directory: Path, *, clips: int, frames: int, width: int, height:
             list((folder / "input").glob("in*.png"))
         ) == frames
         if not complete:
-            generate_clip(folder, frames=frames, width=width, height=height, seed=seed * 1000 + k)
+            generate_clip(folder, frames=frames, width=width, height=height, seed=seed * 1000 + k,
+                          shadows=shadows, shake=shake)
             made.append(folder)
     return made

@@ -19,7 +19,7 @@ from .sources import Clip
 # the sections of the method settings each stage depends on
 STAGE_SECTIONS = {
     "ingest": ("ofs", "tfs"),
-    "vote": ("difference", "threshold", "voting"),
+    "vote": ("difference", "threshold", "voting", "shadows", "scaling"),
     "superpixels": ("superpixels", "scaling"),
     "morphology": ("morphology", "scaling"),
     "instances": ("instances", "scaling"),

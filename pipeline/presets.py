@@ -5,6 +5,12 @@
     choice is documented in :mod:`pipeline.settings` (SLIC 400 segments,
     compactness 10, sigma 1; components need 200 dynamic pixels at 640x480;
     instances 20 pixels; every 6th frame in the OFS; TFS evenly spaced).
+``default``
+    The best measured variant (``benchmarks/quality.py``): colour differences, a
+    per-pixel threshold from the noise level of the OFS instead of one per ADF, no
+    superpixel growth (it spreads masks onto shadows and road), shadow suppression
+    against the OFS median, the paper's 5 x 5 closing with holes filled, and frames
+    registered against camera shake.
 ``authors``
     The values of the authors' published code (``zgxsin/semester-project``,
     ``samples/mask_extraction/mask_extraction.py``), see ``../shared/paper/NOTES.md``.
@@ -16,6 +22,14 @@
 from __future__ import annotations
 
 PRESETS: dict[str, dict] = {
+    "default": {
+        "ofs": {"stabilize": True},
+        "difference": {"intensity": "colour"},
+        "threshold": {"method": "noise", "noise_k": 3.0, "min_level": 12.0},
+        "shadows": {"enabled": True},
+        "superpixels": {"enabled": False},
+        "morphology": {"kernel_size": 5, "fill_holes": True, "min_pixels": 160},
+    },
     "paper": {},
     "authors": {
         "ofs": {"every": 30},

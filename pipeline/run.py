@@ -185,7 +185,7 @@ def run_workflow(
 
         d = workflow.demo
         ensure_demo(workflow.resolve(d.directory), clips=d.clips, frames=d.frames, width=d.width,
-                    height=d.height, seed=d.seed)
+                    height=d.height, seed=d.seed, shadows=d.shadows, shake=d.shake)
     run_dir = resolve_run_dir(workflow, output)
     clips, summaries, prints, plans = plan_workflow(workflow, run_dir)
     if only:

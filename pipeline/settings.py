@@ -23,6 +23,8 @@ class OFSSettings(_Strict):
     every: int | None = Field(6, ge=1, description="keep every n-th source frame")
     fps: float | None = Field(None, gt=0, description="or keep about this many frames per second")
     max_frames: int | None = Field(None, ge=2, description="stop after this many OFS frames")
+    stabilize: bool = Field(False, description="register every OFS frame to the first (translation)")
+    noise_frames: int = Field(25, ge=3, description="OFS frames, evenly spaced, behind the per-pixel noise level")
 
     @model_validator(mode="after")
     def _one_rate(self):
@@ -49,11 +51,33 @@ class DifferenceSettings(_Strict):
 
 
 class ThresholdSettings(_Strict):
+    method: Literal["mean_std", "noise"] = Field(
+        "mean_std", description="mean_std: the paper's mean + k x std of each ADF; noise: per pixel, noise_k x its noise"
+    )
     k: float = Field(1.0, ge=0, description="BDF threshold: mean + k x std of each ADF")
+    noise_k: float = Field(3.0, ge=0, description="with method noise: multiple of the pixel's noise level")
+    min_level: float = Field(12.0, ge=0, le=255, description="with method noise: smallest difference that counts")
 
 
 class VotingSettings(_Strict):
     tau_c: float = Field(0.65, gt=0, le=1, description="dynamic where votes > tau_c x |BDF|")
+
+
+class ShadowSettings(_Strict):
+    """Shadow suppression after the vote (see :func:`stages.shadows.shadow_mask`)."""
+
+    enabled: bool = False
+    min_ratio: float = Field(0.4, gt=0, lt=1)
+    max_ratio: float = Field(0.9, gt=0, le=1)
+    max_chroma: float = Field(0.1, gt=0)
+    min_correlation: float = Field(0.3, ge=-1, le=1)
+    window: int = Field(7, ge=3, description="pixels at the reference resolution")
+
+    @model_validator(mode="after")
+    def _order(self):
+        if self.min_ratio >= self.max_ratio:
+            raise ValueError(f"`min_ratio` ({self.min_ratio}) must be below `max_ratio` ({self.max_ratio})")
+        return self
 
 
 def _odd_or_zero(value: int, name: str) -> int:
@@ -63,6 +87,7 @@ def _odd_or_zero(value: int, name: str) -> int:
 
 
 class SuperpixelSettings(_Strict):
+    enabled: bool = True
     n_segments: int = Field(400, ge=1)
     compactness: float = Field(10.0, gt=0)
     sigma: float = Field(1.0, ge=0, description="pixels at the reference resolution")
@@ -121,6 +146,7 @@ class MethodSettings(_Strict):
     difference: DifferenceSettings = DifferenceSettings()
     threshold: ThresholdSettings = ThresholdSettings()
     voting: VotingSettings = VotingSettings()
+    shadows: ShadowSettings = ShadowSettings()
     superpixels: SuperpixelSettings = SuperpixelSettings()
     morphology: MorphologySettings = MorphologySettings()
     instances: InstanceSettings = InstanceSettings()

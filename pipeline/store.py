@@ -71,6 +71,13 @@ def create_clip(run_dir: Path, clip: str, n_ofs: int, height: int, width: int, n
     return group
 
 
+def write_clip_image(group: zarr.Group, name: str, noise: np.ndarray) -> None:
+    """A per-clip image (noise level, background), one chunk."""
+    arr = group.create_array(name, shape=noise.shape, chunks=noise.shape, dtype=noise.dtype,
+                             compressors=compressor(), fill_value=0.0, overwrite=True)
+    arr[:] = noise
+
+
 def read_query(group: zarr.Group, name: str, q: int) -> np.ndarray:
     return group[name][q]
 

@@ -10,14 +10,17 @@ import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from stages.difference import absolute_difference, intensity
 from stages.instances import label_instances
 from stages.morphology import morphological_filter
+from stages.registration import apply_motion, estimate_motion, motion_size
 from stages.sampling import ofs_step, sample_tfs
+from stages.shadows import shadow_mask
 from stages.superpixels import slic_superpixels, superpixel_mask
-from stages.threshold import binary_difference
+from stages.threshold import adaptive_binary_difference, binary_difference, noise_level
 from stages.voting import vote_count, voted_mask
 
 from . import store
@@ -25,6 +28,8 @@ from .errors import ClipError
 from .records import Records
 from .settings import instance_kwargs, morphology_kwargs, superpixel_kwargs
 from .sources import Clip, iter_ofs, source_frame_count, video_fps
+
+MIN_SHIFT = 0.5  # pixels: a smaller estimated camera shift is noise, and is not applied
 
 
 @dataclass(frozen=True)
@@ -89,7 +94,20 @@ def run_ingest(task: StageTask, fingerprint: dict, resize) -> StageResult:
         group = None
         names: list[str] = []
         indices: list[int] = []
+        shifts: list[list[float] | None] = []
+        reference = None
         for frame in iter_ofs(task.clip, step, method.ofs.max_frames, resize):
+            rgb = frame.rgb
+            if method.ofs.stabilize:
+                grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+                if reference is None:
+                    reference = grey
+                m = estimate_motion(reference, grey)
+                if motion_size(m, *grey.shape) >= MIN_SHIFT:
+                    rgb = apply_motion(rgb, m)
+                    shifts.append([round(float(v), 4) for v in m.ravel()])
+                else:
+                    shifts.append(None)
             if group is None:
                 h, w = frame.rgb.shape[:2]
                 estimate = _ofs_estimate(task.clip, step, method.ofs.max_frames)
@@ -98,7 +116,7 @@ def run_ingest(task: StageTask, fingerprint: dict, resize) -> StageResult:
             n = len(names)
             if n >= ofs.shape[0]:
                 ofs.resize((max(2 * n, n + 1), *ofs.shape[1:]))
-            ofs[n] = frame.rgb
+            ofs[n] = rgb
             names.append(frame.name)
             indices.append(frame.source_index)
         if group is None:
@@ -111,11 +129,21 @@ def run_ingest(task: StageTask, fingerprint: dict, resize) -> StageResult:
         except ValueError as exc:
             raise ClipError(f"clip {task.clip.name}: {exc}") from None
         h, w = group["ofs"].shape[1:3]
+        n_ofs = len(names)
+        if n_ofs >= 3:
+            pick = np.unique(np.linspace(0, n_ofs - 1, min(method.ofs.noise_frames, n_ofs)).round().astype(int))
+            sample = np.stack([group["ofs"][int(i)] for i in pick])
+            noise, background = noise_level(sample, per_channel=True, return_median=True)
+            store.write_clip_image(group, "noise", noise)
+            store.write_clip_image(group, "background", background)
+            grey = np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in sample])
+            store.write_clip_image(group, "noise_grey", noise_level(grey))
         group.attrs.update(
             {
                 "source": task.clip.describe(),
                 "fingerprint": fingerprint,
                 "ofs_step": step,
+                "ofs_motion": shifts or None,  # per OFS frame the 2x3 affine applied, or null
                 "ofs_source_indices": indices,
                 "ofs_names": names,
                 "tfs": [int(i) for i in tfs],
@@ -141,6 +169,11 @@ def _ofs_estimate(clip: Clip, step: int, max_frames: int | None) -> int:
     return min(n, max_frames) if max_frames else n
 
 
+def _odd(x: float) -> int:
+    n = max(3, int(round(x)))
+    return n if n % 2 else n + 1
+
+
 def _query(group, q: int) -> tuple[int, np.ndarray]:
     i = group.attrs["tfs"][q]
     return i, group["ofs"][i]
@@ -155,17 +188,31 @@ def run_vote(task: StageTask, upstream: StageResult) -> StageResult:
         qi, query = _query(group, task.query)
         ofs = group["ofs"]
         q_img = intensity(query, s.difference.intensity)
+        t = s.threshold
+        noise = None
+        if t.method == "noise":  # per channel for colour ADFs, else the grey level's
+            noise = group["noise" if q_img.ndim == 3 else "noise_grey"][:]
 
         def bdfs():
             for j in range(ofs.shape[0]):
                 if j != qi:
-                    adf = absolute_difference(q_img, intensity(ofs[j], s.difference.intensity))
-                    yield binary_difference(adf, s.threshold.k)
+                    other = intensity(ofs[j], s.difference.intensity)
+                    if noise is None:
+                        yield binary_difference(absolute_difference(q_img, other), t.k)
+                    else:
+                        adf = absolute_difference(q_img, other, per_channel=True)
+                        yield adaptive_binary_difference(adf, noise, t.noise_k, t.min_level)
 
         count, n = vote_count(bdfs())
+        voted = voted_mask(count, n, s.voting.tau_c)
+        sh = s.shadows
+        if sh.enabled:
+            voted &= ~shadow_mask(query, group["background"][:], min_ratio=sh.min_ratio, max_ratio=sh.max_ratio,
+                                  max_chroma=sh.max_chroma, min_correlation=sh.min_correlation,
+                                  window=_odd(sh.window * s.scaling.factor(*query.shape[:2])))
         records.forget_after(task.clip.name, "vote", task.query)
         store.write_query(group, "vote", task.query, count)
-        store.write_query(group, "voted", task.query, voted_mask(count, n, s.voting.tau_c))
+        store.write_query(group, "voted", task.query, voted)
         return {"bdfs": n}
 
     return _guarded(task, upstream, body)
@@ -177,12 +224,16 @@ def run_superpixels(task: StageTask, upstream: StageResult) -> StageResult:
         group = store.clip_group(Path(task.run_dir), task.clip.name)
         _, query = _query(group, task.query)
         h, w = query.shape[:2]
-        slic_kw, mask_kw = superpixel_kwargs(s.superpixels, s.scaling, h, w)
-        labels = slic_superpixels(query, **slic_kw)
         voted = store.read_query(group, "voted", task.query)
+        if s.superpixels.enabled:
+            slic_kw, mask_kw = superpixel_kwargs(s.superpixels, s.scaling, h, w)
+            labels = slic_superpixels(query, **slic_kw)
+            grown = superpixel_mask(voted, labels, **mask_kw)
+        else:  # the step is switched off: the voted mask goes on unchanged
+            labels, grown = np.zeros((h, w), np.int32), voted
         records.forget_after(task.clip.name, "superpixels", task.query)
         store.write_query(group, "superpixels", task.query, labels)
-        store.write_query(group, "superpixel_mask", task.query, superpixel_mask(voted, labels, **mask_kw))
+        store.write_query(group, "superpixel_mask", task.query, grown)
         return {"n_superpixels": int(labels.max())}
 
     return _guarded(task, upstream, body)

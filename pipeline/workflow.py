@@ -74,12 +74,14 @@ class DemoSettings(_Strict):
     width: int = Field(320, ge=64)
     height: int = Field(240, ge=48)
     seed: int = 0
+    shadows: bool = Field(False, description="objects cast shadows (ground truth 50)")
+    shake: float = Field(0.0, ge=0, le=20, description="camera shake, pixels (standard deviation per frame)")
 
 
 class Workflow(_Strict):
     name: str = Field("run", min_length=1)
     output: str = "../runs/run"
-    preset: Literal[tuple(PRESETS)] = "paper"  # type: ignore[valid-type]
+    preset: Literal[tuple(PRESETS)] = "default"  # type: ignore[valid-type]
     clips: list[ClipSpec] = Field(min_length=1)
     resize: Resize | None = None
     export: ExportSettings = ExportSettings()
@@ -152,7 +154,7 @@ def parse_workflow(data: Any, source: str | Path = "<workflow>") -> Workflow:
     if not isinstance(data, dict):
         raise WorkflowError(source, ["the file must hold a mapping of settings"])
     data = dict(data)
-    preset = data.get("preset", "paper")
+    preset = data.get("preset", "default")
     if preset not in PRESETS:
         close = difflib.get_close_matches(str(preset), list(PRESETS), n=1)
         hint = f"; did you mean `{close[0]}`?" if close else f"; use one of {', '.join(PRESETS)}"

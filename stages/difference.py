@@ -35,18 +35,21 @@ def intensity(frame: np.ndarray, mode: Intensity = "grey") -> np.ndarray:
     raise ValueError(f"unknown intensity mode {mode!r}; use 'grey' or 'colour'")
 
 
-def absolute_difference(query: np.ndarray, other: np.ndarray) -> np.ndarray:
+def absolute_difference(query: np.ndarray, other: np.ndarray, *, per_channel: bool = False) -> np.ndarray:
     """ADF of two images from :func:`intensity`.
 
     Parameters
     ----------
     query, other : (H, W) or (H, W, 3) uint8 ndarray
         Same shape.
+    per_channel : bool
+        Keep the channels of a colour ADF apart instead of taking their maximum.
 
     Returns
     -------
-    adf : (H, W) uint8 ndarray
-        ``|query - other|``; for 3-channel input the maximum over channels.
+    adf : (H, W) or (H, W, 3) uint8 ndarray
+        ``|query - other|``; for 3-channel input the maximum over channels unless
+        ``per_channel``.
 
     Raises
     ------
@@ -58,7 +61,7 @@ def absolute_difference(query: np.ndarray, other: np.ndarray) -> np.ndarray:
     if query.dtype != np.uint8 or other.dtype != np.uint8:
         raise ValueError("ADF inputs must be uint8")
     adf = cv2.absdiff(query, other)
-    if adf.ndim == 3:
+    if adf.ndim == 3 and not per_channel:
         adf = adf.max(axis=2)
     return adf
 

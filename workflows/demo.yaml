@@ -2,7 +2,7 @@
 # Paths are relative to this file. Every setting not given here has its documented default.
 name: demo
 output: ../runs/demo
-preset: paper
+preset: default
 demo:
   directory: ../data/demo
   clips: 3

@@ -60,24 +60,25 @@ def test_store_layout_and_attributes(demo_run):
     assert attrs["ofs_source_indices"] == list(range(0, 90, 3))
     assert attrs["query_names"] == [f"in{attrs['ofs_source_indices'][i] + 1:06d}" for i in attrs["tfs"]]
     assert attrs["settings"]["voting"]["tau_c"] == 0.65
+    assert group["noise"].shape == (240, 320, 3) and group["background"].shape == (240, 320, 3)
     assert attrs["source"]["kind"] == "images"
 
 
 def test_info_records_the_workflow_and_parameters(demo_run):
     _, summary = demo_run
     info = json.loads((summary.run_dir / "instances.json").read_text())["info"]
-    assert info["workflow"]["name"] == "demo" and info["workflow"]["preset"] == "paper"
-    assert info["parameters"]["threshold"]["k"] == 1.0
+    assert info["workflow"]["name"] == "demo" and info["workflow"]["preset"] == "default"
+    assert info["parameters"]["threshold"]["method"] == "noise"
 
 
 def test_mask_quality_against_the_generated_ground_truth(demo_run):
-    # Measured on these clips with the paper preset: F1 0.91 (precision 0.96, recall 0.86).
-    # The voted mask alone, before the superpixel step, scores F1 0.79 (recall 0.65). The bar
-    # of 0.85 therefore fails when the superpixel step is lost, and leaves 0.06 of room for
-    # SLIC and PNG-codec differences between platforms.
+    # Measured on these clips: the default preset F1 0.99 (precision 1.00, recall 0.98); the
+    # paper preset 0.91, and the paper's voted mask alone, before its superpixel step, 0.79.
+    # The bar of 0.95 fails if the default falls back to the paper's quality, and leaves 0.04
+    # for SLIC, OpenCV and PNG-codec differences between platforms.
     _, summary = demo_run
     m = summary.metrics
-    assert m["f1"] > 0.85 and m["precision"] > 0.85 and m["recall"] > 0.75
+    assert m["f1"] > 0.95 and m["precision"] > 0.95 and m["recall"] > 0.93
 
 
 def test_generator_is_deterministic(tmp_path):

@@ -1,0 +1,83 @@
+"""Registration of a shaking "static" camera: the motion that aligns a frame to a reference."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+__all__ = ["estimate_motion", "apply_motion", "IDENTITY"]
+
+IDENTITY = np.float32([[1, 0, 0], [0, 1, 0]])
+
+
+def estimate_motion(
+    reference: np.ndarray,
+    frame: np.ndarray,
+    *,
+    max_side: int = 640,
+    n_features: int = 1500,
+    min_inliers: int = 12,
+) -> np.ndarray:
+    """The similarity transform (rotation, scale, translation) that maps ``frame`` onto ``reference``.
+
+    ORB features are matched between the frames and the transform is fitted with RANSAC,
+    so that moving objects, which do not follow the camera's motion, are left out as
+    outliers; a global method such as phase correlation locks onto a large moving object.
+
+    Parameters
+    ----------
+    reference, frame : (H, W) uint8 ndarray
+        Grey frames of one camera.
+    max_side : int
+        Features are found on frames downscaled to at most this longer side.
+    n_features : int
+        ORB features per frame.
+    min_inliers : int
+        Fewer RANSAC inliers than this give the identity (no reliable estimate).
+
+    Returns
+    -------
+    m : (2, 3) float32 ndarray
+        Affine matrix for :func:`apply_motion`, in full-size pixels.
+
+    References
+    ----------
+    E. Rublee et al., "ORB: an efficient alternative to SIFT or SURF", ICCV 2011.
+    """
+    if reference.shape != frame.shape or reference.ndim != 2:
+        raise ValueError(f"need two grey frames of one shape, got {reference.shape} and {frame.shape}")
+    h, w = reference.shape
+    scale = min(1.0, max_side / max(h, w))
+    size = (max(8, round(w * scale)), max(8, round(h * scale)))
+    a = cv2.resize(reference, size, interpolation=cv2.INTER_AREA) if scale < 1 else reference
+    b = cv2.resize(frame, size, interpolation=cv2.INTER_AREA) if scale < 1 else frame
+    orb = cv2.ORB_create(nfeatures=n_features, fastThreshold=7, edgeThreshold=15, patchSize=15)
+    ka, da = orb.detectAndCompute(a, None)
+    kb, db = orb.detectAndCompute(b, None)
+    if da is None or db is None or len(ka) < min_inliers or len(kb) < min_inliers:
+        return IDENTITY.copy()
+    matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(db, da)
+    if len(matches) < min_inliers:
+        return IDENTITY.copy()
+    src = np.float32([kb[m.queryIdx].pt for m in matches])
+    dst = np.float32([ka[m.trainIdx].pt for m in matches])
+    m, inliers = cv2.estimateAffinePartial2D(src, dst, method=cv2.RANSAC, ransacReprojThreshold=1.5,
+                                             maxIters=2000, confidence=0.995)
+    if m is None or inliers is None or int(inliers.sum()) < min_inliers:
+        return IDENTITY.copy()
+    m = m.astype(np.float32)
+    m[:, 2] /= scale
+    return m
+
+
+def motion_size(m: np.ndarray, height: int, width: int) -> float:
+    """Largest displacement in pixels that ``m`` gives to a corner of the frame."""
+    corners = np.float32([[0, 0, 1], [width, 0, 1], [0, height, 1], [width, height, 1]])
+    moved = corners @ m.T
+    return float(np.abs(moved - corners[:, :2]).max())
+
+
+def apply_motion(frame: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``frame`` warped by the affine ``m``, borders filled by reflection."""
+    return cv2.warpAffine(frame, m, (frame.shape[1], frame.shape[0]), flags=cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_REFLECT)

@@ -1,0 +1,74 @@
+import numpy as np
+import pytest
+
+from stages.registration import IDENTITY, apply_motion, estimate_motion, motion_size
+from stages.shadows import shadow_mask
+from stages.threshold import adaptive_binary_difference, noise_level
+
+
+def test_noise_level_is_robust_to_a_passing_object(rng):
+    frames = np.clip(100 + rng.normal(0, 4, (25, 20, 20)), 0, 255).astype(np.uint8)
+    frames[3:6, 5:10, 5:10] = 250  # an object covers these pixels in 3 of 25 frames
+    sigma, median = noise_level(frames, return_median=True)
+    assert sigma.dtype == np.float32 and sigma.shape == (20, 20)
+    assert 2.5 < np.median(sigma) < 5.5  # ~ the sensor noise, 4
+    assert sigma[5:10, 5:10].max() < 8  # the object does not raise the noise level
+    assert abs(int(median[7, 7]) - 100) <= 3
+
+
+def test_noise_level_flags_a_flickering_pixel_and_keeps_channels(rng):
+    frames = np.full((10, 4, 4, 3), 80, np.uint8)
+    frames[::2, 0, 0, 1] = 160  # green flickers at one pixel
+    per = noise_level(frames, per_channel=True)
+    assert per.shape == (4, 4, 3) and per[0, 0, 1] > 50 and per[0, 0, 0] == 0
+    assert noise_level(frames)[0, 0] == per[0, 0, 1]
+    with pytest.raises(ValueError, match="at least 3"):
+        noise_level(frames[:2])
+
+
+def test_adaptive_threshold_per_pixel_and_channel():
+    adf = np.array([[20, 20, 5]], np.uint8)
+    noise = np.array([[2.0, 10.0, 0.0]], np.float32)
+    assert adaptive_binary_difference(adf, noise, 3.0, 12).tolist() == [[True, False, False]]
+    colour = np.zeros((1, 1, 3), np.uint8)
+    colour[0, 0, 2] = 40
+    assert adaptive_binary_difference(colour, np.full((1, 1, 3), 5, np.float32), 3.0, 12).tolist() == [[True]]
+    with pytest.raises(ValueError, match="shape"):
+        adaptive_binary_difference(adf, noise[:, :2])
+
+
+def textured(rng, h=120, w=160):
+    import cv2
+
+    base = cv2.GaussianBlur(rng.normal(0, 1, (h, w)).astype(np.float32), (0, 0), 2)
+    img = np.clip(120 + 60 * base[..., None] * np.array([1.0, 0.8, 0.6]), 0, 255)
+    return img.astype(np.uint8)
+
+
+def test_shadow_is_darker_background_and_an_object_is_not(rng):
+    bg = textured(rng)
+    query = bg.copy()
+    query[10:40, 10:60] = (bg[10:40, 10:60] * 0.6).astype(np.uint8)  # a cast shadow
+    query[60:100, 80:140] = (30, 160, 40)  # a green object
+    sh = shadow_mask(query, bg)
+    assert sh[15:35, 15:55].mean() > 0.9
+    assert sh[60:100, 80:140].mean() < 0.05
+    assert not sh[100:, :60].any()  # unchanged background is no shadow (ratio 1)
+    with pytest.raises(ValueError, match="min_ratio"):
+        shadow_mask(query, bg, min_ratio=0.9, max_ratio=0.5)
+
+
+def test_registration_recovers_the_camera_motion_despite_a_moving_object(rng):
+    import cv2
+
+    ref = cv2.cvtColor(textured(rng, 240, 320), cv2.COLOR_RGB2GRAY)
+    true = np.float32([[1, 0, 4.0], [0, 1, -3.0]])
+    frame = apply_motion(ref, true)
+    frame[100:180, 50:200] = 255 - frame[100:180, 50:200]  # a large object in the frame only
+    m = estimate_motion(ref, frame)
+    back = apply_motion(frame, m)
+    assert np.allclose(m[:, 2], [-4.0, 3.0], atol=0.3) and np.allclose(m[:, :2], np.eye(2), atol=0.01)
+    assert np.abs(back[20:80, 20:300].astype(int) - ref[20:80, 20:300]).mean() < 3
+    assert motion_size(IDENTITY, 240, 320) == 0
+    flat = np.full((64, 64), 128, np.uint8)
+    assert np.array_equal(estimate_motion(flat, flat), IDENTITY)  # nothing to match: no motion
