@@ -61,6 +61,7 @@ def run(
     force: Annotated[bool, typer.Option(help="recompute everything")] = False,
     only: Annotated[Optional[list[str]], typer.Option(help="run only this clip (a name or glob; repeatable)")] = None,
     fail_fast: Annotated[bool, typer.Option(help="stop at the first failed clip")] = False,
+    report: Annotated[bool, typer.Option(help="write the HTML report at the end")] = True,
     progress: Annotated[bool, typer.Option(help="show a progress bar")] = True,
 ):
     """Label every clip of WORKFLOW and export COCO instances and masks."""
@@ -99,6 +100,10 @@ def run(
                   f"F1 {_fmt(m['f1'])}")
     for p in summary.exported:
         out.print(f"wrote {p}")
+    if report:
+        from .report import write_report
+
+        out.print(f"wrote {write_report(summary.run_dir)}")
     out.print(f"finished in {summary.seconds:.1f} s")
     if any(c.status == "failed" for c in summary.clips) or summary.stopped_by:
         raise typer.Exit(1)
@@ -177,6 +182,21 @@ def evaluate(
     out.print(table)
     for p in written:
         out.print(f"wrote {p}")
+    if (Path(output or predictions) / "manifest.json").is_file() and (Path(output or predictions) / "report").is_dir():
+        from .report import write_report
+
+        out.print(f"wrote {write_report(Path(output or predictions))} (with the evaluation)")
+
+
+@app.command()
+def report(run_dir: Annotated[Path, typer.Argument(help="a finished run directory")]):
+    """Write the static HTML report of a run (RUN_DIR/report/index.html)."""
+    from .report import write_report
+
+    try:
+        out.print(f"wrote {write_report(run_dir)}")
+    except UserError as exc:
+        _fail(exc)
 
 
 @export_app.command("coco")
