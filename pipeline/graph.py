@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dask.base import tokenize
 from dask.delayed import Delayed, delayed
 
 from . import tasks
@@ -19,17 +20,22 @@ from .sources import Clip
 # the sections of the method settings each stage depends on
 STAGE_SECTIONS = {
     "ingest": ("ofs", "tfs"),
+    "background": (),
     "vote": ("difference", "threshold", "voting", "shadows", "scaling"),
     "superpixels": ("superpixels", "scaling"),
     "morphology": ("morphology", "scaling"),
     "instances": ("instances", "scaling"),
 }
-_RUNNERS = {
-    "vote": tasks.run_vote,
+_RUNNERS = {  # the per-query stages after the vote, in order
     "superpixels": tasks.run_superpixels,
     "morphology": tasks.run_morphology,
     "instances": tasks.run_instances,
 }
+
+
+def needs_background(method: MethodSettings) -> bool:
+    """Whether the vote uses the clip's noise level or median background."""
+    return method.threshold.method == "noise" or method.shadows.enabled
 
 
 def stage_settings(method: MethodSettings, stage: str) -> dict:
@@ -71,11 +77,16 @@ def plan_clip(clip: Clip, method: MethodSettings, fingerprint: dict, resize) -> 
         "range": [clip.start, clip.stop],
         "resize": resize.model_dump(mode="json") if resize else None,
     }
-    prev = _plan("ingest", [f"source:{fingerprint['blake2b']}"], ingest_settings)
-    plan.stages[("ingest", None)] = prev
-    ingest = prev
+    ingest = _plan("ingest", [f"source:{fingerprint['blake2b']}"], ingest_settings)
+    plan.stages[("ingest", None)] = ingest
+    vote_inputs = [ingest.key]
+    if needs_background(method):
+        background = _plan("background", [ingest.key], {"noise_frames": method.ofs.noise_frames})
+        plan.stages[("background", None)] = background
+        vote_inputs = [background.key, ingest.key]
     for q in range(method.tfs.count):
-        prev = ingest
+        prev = _plan("vote", [*vote_inputs, f"query:{q}"], stage_settings(method, "vote"))
+        plan.stages[("vote", q)] = prev
         for stage in _RUNNERS:
             prev = _plan(stage, [prev.key, f"query:{q}"], stage_settings(method, stage))
             plan.stages[(stage, q)] = prev
@@ -88,22 +99,30 @@ def build_graph(run_dir: Path, plans: list[ClipPlan], method: MethodSettings, fi
     out: list[Delayed] = []
     for plan in plans:
         clip = plan.clip
-        ingest_plan = plan.stages[("ingest", None)]
-        ingest = delayed(tasks.run_ingest, pure=True)(
-            tasks.StageTask(str(run_dir), clip, "ingest", ingest_plan.key, None, method, ingest_plan.basis, force),
-            fingerprints[clip.name],
-            resize,
-            dask_key_name=f"ingest-{clip.name}-{ingest_plan.key.split('-')[-1]}",
-        )
-        out.append(ingest)
-        for q in range(method.tfs.count):
-            prev = ingest
+
+        def task(stage, q=None):
+            sp = plan.stages[(stage, q)]
+            return tasks.StageTask(str(run_dir), clip, stage, sp.key, q, method, sp.basis, force)
+
+        def name(stage, q=None):
+            token = plan.key(stage, q).split("-")[-1]
+            return f"{stage}-{clip.name}" + (f"-q{q:03d}" if q is not None else "") + f"-{token}"
+
+        upstream = delayed(tasks.run_ingest, pure=True)(
+            task("ingest"), fingerprints[clip.name], resize, dask_key_name=name("ingest"))
+        out.append(upstream)
+        if ("background", None) in plan.stages:
+            upstream = delayed(tasks.run_background, pure=True)(task("background"), upstream,
+                                                                dask_key_name=name("background"))
+            out.append(upstream)
+        queries = range(method.tfs.count)
+        votes = delayed(tasks.run_votes, pure=True)(
+            [task("vote", q) for q in queries], upstream,
+            dask_key_name=f"vote-{clip.name}-{tokenize([plan.key('vote', q) for q in queries])}")
+        out.append(votes)
+        for q in queries:
+            prev = votes
             for stage, runner in _RUNNERS.items():
-                sp = plan.stages[(stage, q)]
-                prev = delayed(runner, pure=True)(
-                    tasks.StageTask(str(run_dir), clip, stage, sp.key, q, method, sp.basis, force),
-                    prev,
-                    dask_key_name=f"{stage}-{clip.name}-q{q:03d}-{sp.key.split('-')[-1]}",
-                )
+                prev = delayed(runner, pure=True)(task(stage, q), prev, dask_key_name=name(stage, q))
                 out.append(prev)
     return out

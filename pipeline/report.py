@@ -223,7 +223,7 @@ def _plots(out: Path, evaluation: dict) -> list[str]:
 
 
 def _stage_order(stage: str) -> int:
-    order = ("ingest", *QUERY_STAGES)
+    order = ("ingest", "background", *QUERY_STAGES)
     return order.index(stage) if stage in order else len(order)
 
 

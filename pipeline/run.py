@@ -215,12 +215,14 @@ def _run_locked(workflow, run_dir, clips, summaries, prints, plans, t0, *, sched
         on_plan(recompute_reasons(states))
     results: list[StageResult] = []
 
-    def collect(result: StageResult):
-        results.append(result)
+    def collect(result: StageResult | list[StageResult]):
+        batch = result if isinstance(result, list) else [result]  # the vote task answers for every query
+        results.extend(batch)
         if on_task:
             on_task(result)
-        if fail_fast and result.status == "failed":
-            raise FailFast(result)
+        failed = next((r for r in batch if r.status == "failed"), None)
+        if fail_fast and failed:
+            raise FailFast(failed)
 
     graph = build_graph(run_dir, chosen, method, prints, workflow.resize, force=force)
     if on_start:

@@ -20,7 +20,7 @@ from stages.registration import apply_motion, estimate_motion, motion_size
 from stages.sampling import ofs_step, sample_tfs
 from stages.shadows import shadow_mask
 from stages.superpixels import slic_superpixels, superpixel_mask
-from stages.threshold import adaptive_binary_difference, binary_difference, noise_level
+from stages.threshold import binary_difference, exceeds, noise_level, noise_threshold
 from stages.voting import vote_count, voted_mask
 
 from . import store
@@ -60,6 +60,14 @@ class StageTask:
     force: bool = False
 
 
+def _message(exc: Exception) -> str:
+    """One line for a failure: the sentence of a ClipError, else the exception and where it arose."""
+    if isinstance(exc, ClipError):
+        return str(exc)
+    last = traceback.extract_tb(exc.__traceback__)[-1]
+    return f"{type(exc).__name__}: {exc} ({Path(last.filename).name}:{last.lineno})"
+
+
 def _guarded(task: StageTask, upstream: StageResult | None, body) -> StageResult:
     if upstream is not None and not upstream.ok:
         return StageResult(task.clip.name, task.stage, task.query, "blocked", error=upstream.error)
@@ -70,11 +78,7 @@ def _guarded(task: StageTask, upstream: StageResult | None, body) -> StageResult
     try:
         info = body(records) or {}
     except Exception as exc:  # a bad input or a bug: record it and keep the other clips going
-        if isinstance(exc, ClipError):
-            msg = str(exc)
-        else:
-            last = traceback.extract_tb(exc.__traceback__)[-1]
-            msg = f"{type(exc).__name__}: {exc} ({Path(last.filename).name}:{last.lineno})"
+        msg = _message(exc)
         records.write_failure(task.clip.name, task.stage, task.key, task.query, msg)
         return StageResult(task.clip.name, task.stage, task.query, "failed", time.perf_counter() - t0, msg)
     seconds = time.perf_counter() - t0
@@ -129,15 +133,6 @@ def run_ingest(task: StageTask, fingerprint: dict, resize) -> StageResult:
         except ValueError as exc:
             raise ClipError(f"clip {task.clip.name}: {exc}") from None
         h, w = group["ofs"].shape[1:3]
-        n_ofs = len(names)
-        if n_ofs >= 3:
-            pick = np.unique(np.linspace(0, n_ofs - 1, min(method.ofs.noise_frames, n_ofs)).round().astype(int))
-            sample = np.stack([group["ofs"][int(i)] for i in pick])
-            noise, background = noise_level(sample, per_channel=True, return_median=True)
-            store.write_clip_image(group, "noise", noise)
-            store.write_clip_image(group, "background", background)
-            grey = np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in sample])
-            store.write_clip_image(group, "noise_grey", noise_level(grey))
         group.attrs.update(
             {
                 "source": task.clip.describe(),
@@ -179,46 +174,112 @@ def _query(group, q: int) -> tuple[int, np.ndarray]:
     return i, group["ofs"][i]
 
 
-def run_vote(task: StageTask, upstream: StageResult) -> StageResult:
-    """ADF -> BDF -> vote for one query, streaming the other OFS frames one at a time."""
+def run_background(task: StageTask, upstream: StageResult) -> StageResult:
+    """Per clip: the median background and per-pixel noise level of evenly spaced OFS frames."""
 
     def body(records: Records):
-        s = task.settings  # (difference, threshold, voting)
         group = store.clip_group(Path(task.run_dir), task.clip.name)
-        qi, query = _query(group, task.query)
         ofs = group["ofs"]
-        q_img = intensity(query, s.difference.intensity)
-        t = s.threshold
-        noise = None
-        if t.method == "noise":  # per channel for colour ADFs, else the grey level's
-            noise = group["noise" if q_img.ndim == 3 else "noise_grey"][:]
-
-        def bdfs():
-            for j in range(ofs.shape[0]):
-                if j != qi:
-                    other = intensity(ofs[j], s.difference.intensity)
-                    if noise is None:
-                        yield binary_difference(absolute_difference(q_img, other), t.k)
-                    else:
-                        adf = absolute_difference(q_img, other, per_channel=True)
-                        yield adaptive_binary_difference(adf, noise, t.noise_k, t.min_level)
-
-        count, n = vote_count(bdfs())
-        voted = voted_mask(count, n, s.voting.tau_c)
-        sh = s.shadows
-        if sh.enabled:
-            voted &= ~shadow_mask(query, group["background"][:], min_ratio=sh.min_ratio, max_ratio=sh.max_ratio,
-                                  max_chroma=sh.max_chroma, min_correlation=sh.min_correlation,
-                                  window=_odd(sh.window * s.scaling.factor(*query.shape[:2])))
-        records.forget_after(task.clip.name, "vote", task.query)
-        store.write_query(group, "vote", task.query, count)
-        store.write_query(group, "voted", task.query, voted)
-        return {"bdfs": n}
+        n_ofs = ofs.shape[0]
+        pick = np.unique(np.linspace(0, n_ofs - 1, min(task.settings.ofs.noise_frames, n_ofs)).round().astype(int))
+        if pick.size < 3:
+            raise ClipError(f"clip {task.clip.name}: a noise level needs 3 OFS frames, the clip has {n_ofs}")
+        sample = np.stack([ofs[int(i)] for i in pick])
+        noise, background = noise_level(sample, per_channel=True, return_median=True)
+        grey = np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in sample])
+        store.write_clip_image(group, "noise", noise)
+        store.write_clip_image(group, "noise_grey", noise_level(grey))
+        store.write_clip_image(group, "background", background)
+        return {"frames": int(pick.size)}
 
     return _guarded(task, upstream, body)
 
 
-def run_superpixels(task: StageTask, upstream: StageResult) -> StageResult:
+class _QueryVote:
+    """The running vote of one query frame while the OFS streams past once."""
+
+    def __init__(self, q: int, ofs_index: int, query: np.ndarray, method, noise):
+        self.q, self.ofs_index, self.query = q, ofs_index, query
+        self.mode = method.difference.intensity
+        self.image = intensity(query, self.mode)
+        self.t = method.threshold
+        self.count = np.zeros(query.shape[:2], np.uint16)
+        self.n = 0
+        # with the noise threshold: one uint8 threshold per pixel (and channel), compared with OpenCV
+        self.limit = None if noise is None else noise_threshold(noise, self.t.noise_k, self.t.min_level)
+
+    def add(self, j: int, other_image: np.ndarray) -> None:
+        if j == self.ofs_index:
+            return
+        if self.limit is None:
+            bdf = binary_difference(absolute_difference(self.image, other_image), self.t.k)
+        else:
+            bdf = exceeds(absolute_difference(self.image, other_image, per_channel=True), self.limit)
+        self.count += bdf
+        self.n += 1
+
+
+def run_votes(tasks_: list[StageTask], upstream: StageResult) -> list[StageResult]:
+    """ADF -> BDF -> vote for every query frame of a clip that needs it, in one pass over the OFS.
+
+    Each OFS frame is read once for all queries, and memory is that of one frame plus
+    one vote count per query, whatever the clip length. Each query gets its own record.
+    """
+    first = tasks_[0]
+    name = first.clip.name
+    if not upstream.ok:
+        return [StageResult(name, "vote", t.query, "blocked", error=upstream.error) for t in tasks_]
+    records = Records(Path(first.run_dir))
+    todo = [t for t in tasks_ if t.force or not records.is_done(name, "vote", t.key, t.query)]
+    results = {t.query: StageResult(name, "vote", t.query, "reused") for t in tasks_ if t not in todo}
+    if todo:
+        t0 = time.perf_counter()
+        try:
+            method = first.settings
+            group = store.clip_group(Path(first.run_dir), name)
+            ofs = group["ofs"]
+            needs_noise = method.threshold.method == "noise"
+            noise = None
+            if needs_noise:
+                noise = group["noise" if method.difference.intensity == "colour" else "noise_grey"][:]
+            votes = []
+            for t in todo:
+                qi, query = _query(group, t.query)
+                votes.append(_QueryVote(t.query, qi, query, method, noise))
+            for j in range(ofs.shape[0]):
+                other = intensity(ofs[j], method.difference.intensity)
+                for v in votes:
+                    v.add(j, other)
+            background = group["background"][:] if method.shadows.enabled else None
+            seconds = (time.perf_counter() - t0) / len(votes)
+            for t, v in zip(todo, votes):
+                voted = voted_mask(v.count, v.n, method.voting.tau_c)
+                sh = method.shadows
+                if sh.enabled:
+                    voted &= ~shadow_mask(v.query, background, min_ratio=sh.min_ratio, max_ratio=sh.max_ratio,
+                                          max_chroma=sh.max_chroma, min_correlation=sh.min_correlation,
+                                          window=_odd(sh.window * method.scaling.factor(*v.query.shape[:2])))
+                records.forget_after(name, "vote", t.query)
+                store.write_query(group, "vote", t.query, v.count)
+                store.write_query(group, "voted", t.query, voted)
+                records.write(name, "vote", t.key, t.query, seconds=round(seconds, 4), **(t.basis or {}), bdfs=v.n)
+                results[t.query] = StageResult(name, "vote", t.query, "done", seconds)
+        except Exception as exc:
+            msg = _message(exc)
+            for t in todo:
+                if t.query not in results or results[t.query].status != "done":
+                    records.write_failure(name, "vote", t.key, t.query, msg)
+                    results[t.query] = StageResult(name, "vote", t.query, "failed", 0.0, msg)
+    return [results[t.query] for t in tasks_]
+
+
+def pick_query(results: list[StageResult], q: int) -> StageResult:
+    return next(r for r in results if r.query == q)
+
+
+def run_superpixels(task: StageTask, votes: list[StageResult]) -> StageResult:
+    upstream = pick_query(votes, task.query)
+
     def body(records: Records):
         s = task.settings  # (superpixels, scaling)
         group = store.clip_group(Path(task.run_dir), task.clip.name)

@@ -105,6 +105,54 @@ def noise_level(
     return (out, median) if return_median else out
 
 
+def noise_threshold(noise: np.ndarray, k: float = 3.0, min_level: float = 12.0) -> np.ndarray:
+    """Per-pixel BDF limits ``max(min_level, k x noise)`` as uint8, for :func:`exceeds`.
+
+    An integer difference exceeds a real limit ``x`` exactly when it exceeds ``floor(x)``,
+    so the uint8 limits decide as the real ones would.
+
+    Parameters
+    ----------
+    noise : (H, W) or (H, W, C) float ndarray
+        From :func:`noise_level`.
+    k : float
+        Multiple of the noise level.
+    min_level : float
+        Smallest difference, in intensity levels, that counts at all (so that a
+        perfectly still pixel does not flag sensor noise).
+
+    Returns
+    -------
+    limit : uint8 ndarray of the shape of ``noise``
+    """
+    if k < 0 or min_level < 0:
+        raise ValueError("`k` and `min_level` must be >= 0")
+    return np.clip(np.floor(np.maximum(np.float32(min_level), np.float32(k) * noise)), 0, 255).astype(np.uint8)
+
+
+def exceeds(adf: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """BDF with per-pixel limits: 1 where the ADF exceeds its limit (any channel for colour).
+
+    Parameters
+    ----------
+    adf : (H, W) or (H, W, C) uint8 ndarray
+    limit : uint8 ndarray of the same shape, from :func:`noise_threshold`
+
+    Returns
+    -------
+    bdf : (H, W) bool ndarray
+    """
+    if adf.shape != limit.shape:
+        raise ValueError(f"ADF {adf.shape} and limits {limit.shape} differ in shape")
+    above = cv2.compare(adf, limit, cv2.CMP_GT)
+    if above.ndim == 3:
+        out = above[..., 0]
+        for c in range(1, above.shape[2]):
+            out = out | above[..., c]
+        above = out
+    return above.view(bool)
+
+
 def adaptive_binary_difference(
     adf: np.ndarray, noise: np.ndarray, k: float = 3.0, min_level: float = 12.0
 ) -> np.ndarray:
@@ -116,11 +164,8 @@ def adaptive_binary_difference(
         A colour ADF kept per channel marks a pixel when any channel exceeds its threshold.
     noise : ndarray of the shape of ``adf``, float
         From :func:`noise_level`.
-    k : float
-        Multiple of the noise level.
-    min_level : float
-        Smallest difference, in intensity levels, that counts at all (so that a
-        perfectly still pixel does not flag sensor noise).
+    k, min_level : float
+        See :func:`noise_threshold`.
 
     Returns
     -------
@@ -137,7 +182,4 @@ def adaptive_binary_difference(
     """
     if adf.shape != noise.shape:
         raise ValueError(f"ADF {adf.shape} and noise {noise.shape} differ in shape")
-    if k < 0 or min_level < 0:
-        raise ValueError("`k` and `min_level` must be >= 0")
-    above = adf > np.maximum(np.float32(min_level), np.float32(k) * noise)
-    return above.any(axis=2) if above.ndim == 3 else above
+    return exceeds(adf, noise_threshold(noise, k, min_level))

@@ -19,7 +19,7 @@ from pipeline.workflow import load_workflow
 from .conftest import ROOT, write_workflow
 
 QUERIES = 3
-TASKS_PER_CLIP = 1 + 4 * QUERIES
+TASKS_PER_CLIP = 2 + 4 * QUERIES  # ingest, background, then 4 stages per query (default preset)
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +65,7 @@ def test_superpixel_change_reuses_ofs_and_votes(tmp_path, clips_dir):
     summary = run_workflow(load_workflow(path), on_plan=reasons.extend)
     assert reasons == [f"superpixels of clip cam-{k}: superpixels.n_segments 400 -> 200" for k in range(3)]
     for c in summary.clips:
-        assert c.stages["reused"] == 1 + QUERIES  # ingest and the votes
+        assert c.stages["reused"] == 2 + QUERIES  # ingest, background and the votes
         assert c.stages["done"] == 3 * QUERIES  # superpixels, morphology, instances
         assert set(c.seconds) >= {"superpixels", "morphology", "instances"}
 

@@ -20,7 +20,7 @@ def test_local_cluster_with_two_worker_processes(demo_run, tmp_path):
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         summary = run_workflow(workflow, output=tmp_path / "cluster", scheduler=cluster.scheduler_address)
     assert not summary.failed
-    assert all(c.stages["done"] == 21 for c in summary.clips)
+    assert all(c.stages["done"] == 22 for c in summary.clips)  # ingest, background, 4 x 5 query stages
     a_images, a_anns = annotations(threaded.run_dir)
     b_images, b_anns = annotations(summary.run_dir)
     assert [i[2:] for i in a_images] == [i[2:] for i in b_images]
