@@ -109,6 +109,7 @@ def generate_clip(
     seed: int = 0,
     shadows: bool = False,
     shake: float = 0.0,
+    image_format: str = "png",
 ) -> None:
     """Write ``folder/input/in%06d.png`` and ``folder/groundtruth/gt%06d.png`` (frames from 1).
 
@@ -141,7 +142,8 @@ def generate_clip(
         gain = 1.0 + 0.06 * np.sin(2 * np.pi * t / frames)  # slow global lighting drift
         frame = canvas * gain + rng.normal(0, 3.0, canvas.shape)  # sensor noise
         rgb = np.clip(frame, 0, 255).astype(np.uint8)
-        cv2.imwrite(str(folder / "input" / f"in{t + 1:06d}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        cv2.imwrite(str(folder / "input" / f"in{t + 1:06d}.{image_format}"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
+                    [cv2.IMWRITE_JPEG_QUALITY, 92] if image_format == "jpg" else [])
         cv2.imwrite(str(folder / "groundtruth" / f"gt{t + 1:06d}.png"), labels)
 
 

@@ -112,6 +112,8 @@ def compute(graph: list, scheduler: str | None, workers: int | None, on_task) ->
     if name not in ("threads", "processes", "synchronous", "sync"):
         raise UserError(f"--scheduler {scheduler}: use threads, processes, synchronous or a tcp:// address")
     kwargs = {"num_workers": workers} if workers else {}
+    if name == "processes":
+        kwargs["chunksize"] = 1  # dask batches 6 ready tasks to one process by default: serial for us
     with _Progress(on_task):
         dask.compute(*graph, scheduler=name, **kwargs)
 

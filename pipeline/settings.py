@@ -92,6 +92,8 @@ class SuperpixelSettings(_Strict):
     compactness: float = Field(10.0, gt=0)
     sigma: float = Field(1.0, ge=0, description="pixels at the reference resolution")
     max_num_iter: int = Field(10, ge=1)
+    scale: float = Field(1.0, gt=0, le=1, description="run SLIC at this fraction of the frame size (faster)")
+    region: Literal["frame", "voted"] = Field("frame", description="voted: SLIC only on boxes around the voted mask")
     min_fraction: float = Field(0.05, ge=0, lt=1)
     fill_holes: bool = True
     fill_holes_before: bool = False
@@ -168,7 +170,8 @@ def _scaled_odd(size: int, f: float) -> int:
 def superpixel_kwargs(s: SuperpixelSettings, scaling: Scaling, height: int, width: int) -> tuple[dict, dict]:
     """Keyword arguments of :func:`stages.superpixels.slic_superpixels` and :func:`superpixel_mask`."""
     f = scaling.factor(height, width)
-    slic_kw = dict(n_segments=s.n_segments, compactness=s.compactness, sigma=s.sigma * f, max_num_iter=s.max_num_iter)
+    slic_kw = dict(n_segments=s.n_segments, compactness=s.compactness, sigma=s.sigma * f, max_num_iter=s.max_num_iter,
+                   scale=s.scale)
     mask_kw = dict(
         min_fraction=s.min_fraction,
         fill_holes=s.fill_holes,

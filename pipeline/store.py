@@ -21,8 +21,17 @@ QUERY_ARRAYS = {
 }
 
 
+# Write every chunk, empty or not: zarr's test for an all-fill chunk costs 30 ms on a 1080p frame,
+# three times the write itself, and nothing here infers "done" from which chunks exist. zarr keeps
+# this per opened array and forgets it on reopening (zarr.open_array ignores `config`), so it is
+# set for the process, in every process that imports the store (workers included).
+WRITE_ALL = {"write_empty_chunks": True}
+zarr.config.set({"array.write_empty_chunks": True})
+
+
 def compressor():
-    return BloscCodec(cname="zstd", clevel=3, shuffle="bitshuffle")
+    # lz4 compresses and decompresses a 1080p frame in a few milliseconds (zstd takes 4x longer)
+    return BloscCodec(cname="lz4", clevel=5, shuffle="shuffle")
 
 
 def store_path(run_dir: Path) -> Path:
@@ -58,6 +67,7 @@ def create_clip(run_dir: Path, clip: str, n_ofs: int, height: int, width: int, n
         dtype="uint8",
         compressors=compressor(),
         fill_value=0,
+        config=WRITE_ALL,
     )
     for name, dtype in QUERY_ARRAYS.items():
         group.create_array(
@@ -67,6 +77,7 @@ def create_clip(run_dir: Path, clip: str, n_ofs: int, height: int, width: int, n
             dtype=dtype,
             compressors=compressor(),
             fill_value=0,
+            config=WRITE_ALL,
         )
     return group
 
@@ -74,7 +85,7 @@ def create_clip(run_dir: Path, clip: str, n_ofs: int, height: int, width: int, n
 def write_clip_image(group: zarr.Group, name: str, noise: np.ndarray) -> None:
     """A per-clip image (noise level, background), one chunk."""
     arr = group.create_array(name, shape=noise.shape, chunks=noise.shape, dtype=noise.dtype,
-                             compressors=compressor(), fill_value=0.0, overwrite=True)
+                             compressors=compressor(), fill_value=0.0, overwrite=True, config=WRITE_ALL)
     arr[:] = noise
 
 

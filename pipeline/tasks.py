@@ -68,7 +68,14 @@ def _message(exc: Exception) -> str:
     return f"{type(exc).__name__}: {exc} ({Path(last.filename).name}:{last.lineno})"
 
 
+def _one_thread() -> None:
+    """Dask runs one task per core: OpenCV's own thread pool would only oversubscribe them."""
+    if cv2.getNumThreads() != 1:
+        cv2.setNumThreads(1)
+
+
 def _guarded(task: StageTask, upstream: StageResult | None, body) -> StageResult:
+    _one_thread()
     if upstream is not None and not upstream.ok:
         return StageResult(task.clip.name, task.stage, task.query, "blocked", error=upstream.error)
     records = Records(Path(task.run_dir))
@@ -116,7 +123,7 @@ def run_ingest(task: StageTask, fingerprint: dict, resize) -> StageResult:
                 h, w = frame.rgb.shape[:2]
                 estimate = _ofs_estimate(task.clip, step, method.ofs.max_frames)
                 group = store.create_clip(run_dir, task.clip.name, estimate, h, w, method.tfs.count)
-            ofs = group["ofs"]
+                ofs = group["ofs"]
             n = len(names)
             if n >= ofs.shape[0]:
                 ofs.resize((max(2 * n, n + 1), *ofs.shape[1:]))
@@ -225,6 +232,7 @@ def run_votes(tasks_: list[StageTask], upstream: StageResult) -> list[StageResul
     Each OFS frame is read once for all queries, and memory is that of one frame plus
     one vote count per query, whatever the clip length. Each query gets its own record.
     """
+    _one_thread()
     first = tasks_[0]
     name = first.clip.name
     if not upstream.ok:
@@ -288,7 +296,8 @@ def run_superpixels(task: StageTask, votes: list[StageResult]) -> StageResult:
         voted = store.read_query(group, "voted", task.query)
         if s.superpixels.enabled:
             slic_kw, mask_kw = superpixel_kwargs(s.superpixels, s.scaling, h, w)
-            labels = slic_superpixels(query, **slic_kw)
+            region = voted if s.superpixels.region == "voted" else None
+            labels = slic_superpixels(query, **slic_kw, region=region)
             grown = superpixel_mask(voted, labels, **mask_kw)
         else:  # the step is switched off: the voted mask goes on unchanged
             labels, grown = np.zeros((h, w), np.int32), voted

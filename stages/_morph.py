@@ -23,3 +23,17 @@ def structuring_element(size: int, shape: KernelShape = "rect") -> np.ndarray:
 def check_mask(mask: np.ndarray, name: str = "mask") -> None:
     if mask.ndim != 2 or mask.dtype != bool:
         raise ValueError(f"{name} must be a 2-D bool array, got {mask.shape} {mask.dtype}")
+
+
+def fill_holes(mask: np.ndarray) -> np.ndarray:
+    """Fill the holes of a bool mask: background not 4-connected to the border.
+
+    Gives what ``scipy.ndimage.binary_fill_holes`` gives, by one flood fill from the border
+    of a padded copy, which is many times faster on large frames.
+    """
+    h, w = mask.shape
+    padded = np.zeros((h + 2, w + 2), np.uint8)
+    padded[1:-1, 1:-1] = mask
+    flood_mask = np.zeros((h + 4, w + 4), np.uint8)
+    cv2.floodFill(padded, flood_mask, (0, 0), 2, flags=4)
+    return padded[1:-1, 1:-1] != 2

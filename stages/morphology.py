@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from scipy import ndimage as ndi
 
 from ._morph import KernelShape, check_mask, structuring_element
+from ._morph import fill_holes as _fill_holes
 
 __all__ = ["morphological_filter"]
 
@@ -66,7 +66,7 @@ def morphological_filter(
     src = mask.view(np.uint8)
     dilated = cv2.dilate(src, kernel, iterations=iterations)
     if fill_holes:
-        dilated = ndi.binary_fill_holes(dilated).view(np.uint8)
+        dilated = _fill_holes(dilated.view(bool)).view(np.uint8)
     n, labels = cv2.connectedComponents(dilated, connectivity=8)
     counts = np.bincount(labels.ravel(), weights=src.ravel(), minlength=n)
     keep = counts >= max(min_pixels, 1)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from scipy import ndimage as ndi
 from skimage.segmentation import slic
 
 from ._morph import KernelShape, check_mask, structuring_element
+from ._morph import fill_holes as _fill_holes
 
 __all__ = ["slic_superpixels", "superpixel_mask"]
 
@@ -19,27 +19,41 @@ def slic_superpixels(
     sigma: float = 1.0,
     *,
     max_num_iter: int = 10,
+    scale: float = 1.0,
+    region: np.ndarray | None = None,
+    margin: int | None = None,
 ) -> np.ndarray:
-    """SLIC superpixels of a query frame.
+    """SLIC superpixels of a query frame, optionally faster at a reduced scale or on a region only.
 
     Parameters
     ----------
     frame : (H, W, 3) uint8 ndarray
         RGB query frame.
     n_segments : int
-        Approximate number of superpixels. A count, so the superpixel size
-        scales with the frame size by itself.
+        Approximate number of superpixels over the whole frame. A count, so the
+        superpixel size scales with the frame size by itself.
     compactness : float
         Balance of colour and space (scikit-image's meaning).
     sigma : float
-        Gaussian smoothing before segmentation, in pixels.
+        Gaussian smoothing before segmentation, in pixels of the full-size frame.
     max_num_iter : int
         k-means iterations.
+    scale : float
+        In (0, 1]: segment the frame resized by this factor and upsample the labels
+        (nearest), for speed; 1 segments the frame itself.
+    region : (H, W) bool ndarray, optional
+        Segment only boxes around this mask's components (each grown by ``margin`` and
+        merged where they overlap), with ``n_segments`` shared out by area, so that the
+        superpixels keep their size. Pixels outside every box get label 0. A superpixel
+        with no pixel of the region could never be dynamic, so the superpixel rule
+        needs nothing else.
+    margin : int, optional
+        Growth of each box in pixels; default two superpixel widths.
 
     Returns
     -------
     labels : (H, W) int32 ndarray
-        Superpixel labels from 1.
+        Superpixel labels from 1 (0 outside ``region``'s boxes).
 
     References
     ----------
@@ -54,16 +68,59 @@ def slic_superpixels(
         raise ValueError(f"`compactness` must be > 0, got {compactness}")
     if sigma < 0:
         raise ValueError(f"`sigma` must be >= 0, got {sigma}")
-    labels = slic(
-        frame,
-        n_segments=n_segments,
-        compactness=compactness,
-        sigma=sigma,
-        max_num_iter=max_num_iter,
-        start_label=1,
-        channel_axis=-1,
-    )
-    return labels.astype(np.int32, copy=False)
+    if not 0 < scale <= 1:
+        raise ValueError(f"`scale` must be in (0, 1], got {scale}")
+    h, w = frame.shape[:2]
+    if region is None:
+        return _slic(frame, n_segments, compactness, sigma, max_num_iter, scale)
+    if region.shape != (h, w):
+        raise ValueError(f"region {region.shape} and frame {frame.shape[:2]} differ in shape")
+    side = np.sqrt(h * w / n_segments)
+    margin = int(round(2 * side)) if margin is None else margin
+    labels = np.zeros((h, w), np.int32)
+    offset = 0
+    for y0, y1, x0, x1 in _boxes(region, margin):
+        n = max(1, int(round(n_segments * (y1 - y0) * (x1 - x0) / (h * w))))
+        part = _slic(frame[y0:y1, x0:x1], n, compactness, sigma, max_num_iter, scale)
+        labels[y0:y1, x0:x1] = np.where(part > 0, part + offset, 0)
+        offset += int(part.max())
+    return labels
+
+
+def _slic(frame, n_segments, compactness, sigma, max_num_iter, scale) -> np.ndarray:
+    h, w = frame.shape[:2]
+    small = frame
+    if scale < 1:
+        size = (max(1, round(w * scale)), max(1, round(h * scale)))
+        small = cv2.resize(frame, size, interpolation=cv2.INTER_AREA)
+    labels = slic(small, n_segments=n_segments, compactness=compactness, sigma=sigma * scale,
+                  max_num_iter=max_num_iter, start_label=1, channel_axis=-1).astype(np.int32, copy=False)
+    if scale < 1:
+        labels = cv2.resize(labels, (w, h), interpolation=cv2.INTER_NEAREST)
+    return labels
+
+
+def _boxes(region: np.ndarray, margin: int) -> list[tuple[int, int, int, int]]:
+    """Bounding boxes (y0, y1, x0, x1) of the region's components, grown and merged until disjoint."""
+    h, w = region.shape
+    n, _, stats, _ = cv2.connectedComponentsWithStats(region.view(np.uint8), connectivity=8)
+    boxes = []
+    for x, y, bw, bh, _ in stats[1:]:
+        boxes.append([max(0, y - margin), min(h, y + bh + margin), max(0, x - margin), min(w, x + bw + margin)])
+    merged = True
+    while merged:
+        merged = False
+        out: list[list[int]] = []
+        for b in boxes:
+            for o in out:
+                if b[0] < o[1] and o[0] < b[1] and b[2] < o[3] and o[2] < b[3]:
+                    o[:] = [min(o[0], b[0]), max(o[1], b[1]), min(o[2], b[2]), max(o[3], b[3])]
+                    merged = True
+                    break
+            else:
+                out.append(b)
+        boxes = out
+    return [tuple(b) for b in boxes]
 
 
 def superpixel_mask(
@@ -120,7 +177,7 @@ def superpixel_mask(
     if not 0.0 <= min_fraction < 1.0:
         raise ValueError(f"`min_fraction` must be in [0, 1), got {min_fraction}")
     if fill_holes_before:
-        mask = ndi.binary_fill_holes(mask)
+        mask = _fill_holes(mask)
     flat = labels.ravel()
     total = np.bincount(flat)
     dynamic = np.bincount(flat, weights=mask.ravel(), minlength=total.size)
@@ -129,7 +186,7 @@ def superpixel_mask(
     is_dynamic &= total > 0
     out = is_dynamic[labels]
     if fill_holes:
-        out = ndi.binary_fill_holes(out)
+        out = _fill_holes(out)
     if opening_size:
         kernel = structuring_element(opening_size, opening_shape)
         out = cv2.morphologyEx(out.view(np.uint8), cv2.MORPH_OPEN, kernel, iterations=opening_iterations).astype(bool)

@@ -52,7 +52,9 @@ def binary_difference(adf: np.ndarray, k: float = 1.0) -> np.ndarray:
     ----------
     Zhou et al., Section III-B, "Thresholding".
     """
-    return adf > bdf_threshold(adf, k)
+    # OpenCV's 8-bit threshold compares with floor(t): the same decision as adf > t
+    _, bdf = cv2.threshold(np.ascontiguousarray(adf), bdf_threshold(adf, k), 1, cv2.THRESH_BINARY)
+    return bdf.view(bool)
 
 
 def noise_level(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+import cv2
 import numpy as np
 
 __all__ = ["vote_count", "voted_mask"]
@@ -37,7 +38,7 @@ def vote_count(bdfs: Iterable[np.ndarray]) -> tuple[np.ndarray, int]:
             count = np.zeros(bdf.shape, np.uint16)
         elif bdf.shape != count.shape:
             raise ValueError(f"BDF {n} has shape {bdf.shape}, the first {count.shape}")
-        count += bdf.astype(np.uint16, copy=False)
+        cv2.add(count, np.ascontiguousarray(bdf).view(np.uint8), dst=count, dtype=cv2.CV_16U)
         n += 1
     if count is None:
         raise ValueError("voting needs at least one BDF")

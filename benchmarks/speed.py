@@ -1,0 +1,201 @@
+"""Speed and memory of the pipeline against a plain reference of the paper's method, side by side.
+
+    python benchmarks/speed.py                 # generated 1920x1080 clips, 50 OFS frames, 5 queries each
+    python benchmarks/speed.py --size 640x360  # quicker
+    python benchmarks/speed.py CLIP [CLIP ...] # also time the pipeline on your own clips (folders or videos)
+
+Rows, all in one run on this machine:
+  (a) a plain single-process reference of the paper's method written here: numpy, scipy and
+      scikit-image, one query frame after another, the `paper` preset's values;
+  (b) the pipeline, 1 worker process, the `paper` preset, exact and with the fast superpixel
+      setting (SLIC at half scale, only around the voted mask);
+  (c) the same with 2 worker processes on 4 clips;
+  peak resident memory of one worker for clips of 50 and 200 OFS frames;
+  pixel F1 of (b) against (a), and on CDnet highway (when ../shared is there) the F1 against
+  the ground truth of the exact and the fast setting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import zarr
+from scipy import ndimage as ndi
+from skimage.segmentation import slic
+
+from pipeline.demo import generate_clip
+from pipeline.run import run_workflow
+from pipeline.settings import instance_kwargs, morphology_kwargs, superpixel_kwargs
+from pipeline.workflow import parse_workflow
+from stages.sampling import sample_tfs
+
+FAST = {"superpixels": {"scale": 0.5, "region": "voted"}}
+
+
+# ---------------------------------------------------------------- (a) the plain reference
+def reference_masks(folder: Path, method) -> list[np.ndarray]:
+    """The paper's method, plainly: numpy differences, skimage SLIC, scipy morphology."""
+    files = sorted((folder / "input").glob("*"))
+    frames = np.stack([cv2.cvtColor(cv2.imread(str(f)), cv2.COLOR_BGR2RGB) for f in files])
+    grey = (frames @ np.array([0.299, 0.587, 0.114])).round().astype(np.int16)
+    h, w = grey.shape[1:]
+    slic_kw, mask_kw = superpixel_kwargs(method.superpixels, method.scaling, h, w)
+    morph = morphology_kwargs(method.morphology, method.scaling, h, w)
+    inst = instance_kwargs(method.instances, method.scaling, h, w)
+    out = []
+    for qi in sample_tfs(len(frames), method.tfs.count):
+        count = np.zeros((h, w), np.int32)
+        for j in range(len(frames)):
+            if j != qi:
+                adf = np.abs(grey[qi] - grey[j])
+                count += adf > adf.mean() + method.threshold.k * adf.std()
+        voted = count > method.voting.tau_c * (len(frames) - 1)
+        labels = slic(frames[qi], n_segments=slic_kw["n_segments"], compactness=slic_kw["compactness"],
+                      sigma=slic_kw["sigma"], max_num_iter=slic_kw["max_num_iter"], start_label=1, channel_axis=-1)
+        total = np.bincount(labels.ravel())
+        dyn = np.bincount(labels.ravel(), weights=voted.ravel(), minlength=total.size)
+        sp = ndi.binary_fill_holes((dyn > mask_kw["min_fraction"] * total)[labels])
+        k = np.ones((morph["kernel_size"], morph["kernel_size"]), bool)
+        dil = ndi.binary_dilation(sp, k)
+        lab, n = ndi.label(dil, np.ones((3, 3)))
+        keep = np.bincount(lab.ravel(), weights=sp.ravel(), minlength=n + 1) >= max(morph["min_pixels"], 1)
+        keep[0] = False
+        final = ndi.binary_erosion(keep[lab], k, border_value=1) | (sp & keep[lab])
+        lab, n = ndi.label(final, np.ones((3, 3)))
+        big = np.bincount(lab.ravel()) >= inst["min_area"]
+        big[0] = False
+        out.append(big[lab])
+    return out
+
+
+# ---------------------------------------------------------------- the pipeline
+def workflow(clips: list[Path], output: Path, extra: dict | None = None):
+    data = {"name": "speed", "preset": "paper", "output": str(output), "ofs": {"every": 1},
+            "clips": [{"path": str(c)} for c in clips]}
+    for key, value in (extra or {}).items():
+        data[key] = {**data.get(key, {}), **value} if isinstance(value, dict) else value
+    return parse_workflow(data, "<speed>")
+
+
+def run_pipeline(clips, output, workers, extra=None) -> tuple[float, int]:
+    wf = workflow(clips, output, extra)
+    t0 = time.perf_counter()
+    summary = run_workflow(wf, scheduler="processes", workers=workers, force=True)
+    seconds = time.perf_counter() - t0
+    if summary.failed:
+        raise SystemExit(f"pipeline failed: {[c.error for c in summary.failed]}")
+    return seconds, sum(c.queries for c in summary.clips)
+
+
+def pipeline_masks(run_dir: Path, clip: str) -> list[np.ndarray]:
+    group = zarr.open_group(run_dir / "store.zarr", mode="r")["clips"][clip]
+    return [group["instances"][q] > 0 for q in range(len(group.attrs["tfs"]))]
+
+
+def pixel_f1(a: list[np.ndarray], b: list[np.ndarray]) -> float:
+    tp = sum(int((x & y).sum()) for x, y in zip(a, b))
+    fp = sum(int((~x & y).sum()) for x, y in zip(a, b))
+    fn = sum(int((x & ~y).sum()) for x, y in zip(a, b))
+    return 2 * tp / (2 * tp + fp + fn) if tp + fp + fn else 1.0
+
+
+MEMORY_SCRIPT = """
+import sys
+from pathlib import Path
+from pipeline.run import run_workflow
+sys.path.insert(0, {bench!r})
+from speed import workflow
+run_workflow(workflow([Path({clip!r})], Path({out!r}), {extra!r}), scheduler="synchronous", force=True)
+"""
+
+
+def peak_memory_mb(clip: Path, out: Path, extra=None) -> float:
+    """Peak resident memory of one process running the whole pipeline on one clip (a worker's job)."""
+    code = MEMORY_SCRIPT.format(bench=str(Path(__file__).parent), clip=str(clip), out=str(out), extra=extra)
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    if status != 0:
+        raise SystemExit(f"memory run on {clip} failed")
+    return usage.ru_maxrss / 1024
+
+
+def ensure_clip(folder: Path, frames: int, width: int, height: int, seed: int) -> Path:
+    if len(list((folder / "input").glob("*.jpg"))) != frames:
+        generate_clip(folder, frames=frames, width=width, height=height, seed=seed, image_format="jpg")
+    return folder
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("clips", nargs="*", type=Path, help="more clips to time the pipeline on")
+    ap.add_argument("--size", default="1920x1080")
+    ap.add_argument("--frames", type=int, default=50)
+    ap.add_argument("--long-frames", type=int, default=200)
+    ap.add_argument("--clips-for-scaling", type=int, default=4)
+    ap.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "dynlabel-speed")
+    ap.add_argument("--skip-reference", action="store_true", help="leave out (a), the slow part")
+    args = ap.parse_args(argv)
+    width, height = (int(v) for v in args.size.lower().split("x"))
+    data = args.work / f"{width}x{height}"
+    clips = [ensure_clip(data / f"clip-{k}", args.frames, width, height, 100 + k) for k in range(args.clips_for_scaling)]
+    long_clip = ensure_clip(data / "long", args.long_frames, width, height, 200)
+    runs = args.work / "runs"
+    rows = []
+
+    def row(name, seconds, queries, note=""):
+        rows.append((name, seconds / queries, note))
+        print(f"  {name}: {seconds / queries:.3f} s per query frame {note}", file=sys.stderr, flush=True)
+
+    method = workflow(clips[:1], runs / "x").method
+    if not args.skip_reference:
+        t0 = time.perf_counter()
+        ref = reference_masks(clips[0], method)
+        row("(a) reference, 1 process", time.perf_counter() - t0, len(ref))
+    sec, n = run_pipeline(clips[:1], runs / "b-exact", 1)
+    row("(b) pipeline, 1 worker, paper exact", sec, n)
+    if not args.skip_reference:
+        agree_exact = pixel_f1(ref, pipeline_masks(runs / "b-exact", "clip-0"))
+    sec_b, n_b = run_pipeline(clips, runs / "b-fast", 1, FAST)
+    row("(b) pipeline, 1 worker, paper + fast superpixels", sec_b, n_b, f"({len(clips)} clips)")
+    if not args.skip_reference:
+        agree_fast = pixel_f1(ref, pipeline_masks(runs / "b-fast", "clip-0"))
+    sec_c, n_c = run_pipeline(clips, runs / "c-fast", 2, FAST)
+    row("(c) pipeline, 2 workers, paper + fast superpixels", sec_c, n_c, f"({len(clips)} clips)")
+    sec_d, n_d = run_pipeline(clips, runs / "b-default", 1, {"preset": "default"})
+    row("(b) pipeline, 1 worker, default preset", sec_d, n_d, f"({len(clips)} clips)")
+    for extra in args.clips:
+        sec_x, n_x = run_pipeline([extra], runs / f"extra-{extra.stem}", 1, FAST)
+        row(f"(b) pipeline on {extra.name}", sec_x, n_x)
+    mem50 = peak_memory_mb(clips[0], runs / "m50", FAST)
+    mem200 = peak_memory_mb(long_clip, runs / "m200", FAST)
+
+    print(f"\n{width}x{height}, {args.frames} OFS frames and 5 queries per clip, this machine ({os.cpu_count()} cores)\n")
+    print("| run | s per query frame |\n|---|---:|")
+    for name, spq, note in rows:
+        print(f"| {name} {note} | {spq:.3f} |")
+    by = {name: spq for name, spq, _ in rows}
+    print()
+    if not args.skip_reference:
+        a = by["(a) reference, 1 process"]
+        print(f"- a/b, paper exact: {a / by['(b) pipeline, 1 worker, paper exact']:.1f}x; "
+              f"pixel F1 of (b) against (a): {agree_exact:.4f}")
+        print(f"- a/b, fast superpixels: {a / by['(b) pipeline, 1 worker, paper + fast superpixels']:.1f}x; "
+              f"pixel F1 against (a): {agree_fast:.4f}")
+    print(f"- b/c (2 workers over 1, throughput): "
+          f"{by['(b) pipeline, 1 worker, paper + fast superpixels'] / by['(c) pipeline, 2 workers, paper + fast superpixels']:.2f}x")
+    print(f"- peak memory of a worker: {mem50:.0f} MB for {args.frames} OFS frames, {mem200:.0f} MB for "
+          f"{args.long_frames} ({mem200 / mem50:.2f}x)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
