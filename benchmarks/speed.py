@@ -18,7 +18,6 @@ Rows, all in one run on this machine:
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
@@ -46,7 +45,8 @@ def reference_masks(folder: Path, method) -> list[np.ndarray]:
     """The paper's method, plainly: numpy differences, skimage SLIC, scipy morphology."""
     files = sorted((folder / "input").glob("*"))
     frames = np.stack([cv2.cvtColor(cv2.imread(str(f)), cv2.COLOR_BGR2RGB) for f in files])
-    grey = (frames @ np.array([0.299, 0.587, 0.114])).round().astype(np.int16)
+    weights = np.array([0.299, 0.587, 0.114], np.float32)
+    grey = np.stack([(f @ weights).round().astype(np.int16) for f in frames])
     h, w = grey.shape[1:]
     slic_kw, mask_kw = superpixel_kwargs(method.superpixels, method.scaling, h, w)
     morph = morphology_kwargs(method.morphology, method.scaling, h, w)
@@ -89,7 +89,7 @@ def workflow(clips: list[Path], output: Path, extra: dict | None = None):
 def run_pipeline(clips, output, workers, extra=None) -> tuple[float, int]:
     wf = workflow(clips, output, extra)
     t0 = time.perf_counter()
-    summary = run_workflow(wf, scheduler="processes", workers=workers, force=True)
+    summary = run_workflow(wf, scheduler="threads", workers=workers, force=True)
     seconds = time.perf_counter() - t0
     if summary.failed:
         raise SystemExit(f"pipeline failed: {[c.error for c in summary.failed]}")
@@ -109,23 +109,27 @@ def pixel_f1(a: list[np.ndarray], b: list[np.ndarray]) -> float:
 
 
 MEMORY_SCRIPT = """
-import sys
+import re, sys
 from pathlib import Path
 from pipeline.run import run_workflow
 sys.path.insert(0, {bench!r})
 from speed import workflow
 run_workflow(workflow([Path({clip!r})], Path({out!r}), {extra!r}), scheduler="synchronous", force=True)
+print(re.search(r"VmHWM:\\s+(\\d+) kB", open("/proc/self/status").read()).group(1))
 """
 
 
 def peak_memory_mb(clip: Path, out: Path, extra=None) -> float:
-    """Peak resident memory of one process running the whole pipeline on one clip (a worker's job)."""
+    """Peak resident memory of one process running every task of one clip, as one worker would.
+
+    Read from the process's own VmHWM: the rusage of a child reports the parent's size at
+    the fork when that was larger.
+    """
     code = MEMORY_SCRIPT.format(bench=str(Path(__file__).parent), clip=str(clip), out=str(out), extra=extra)
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _, status, usage = os.wait4(proc.pid, 0)
-    if status != 0:
-        raise SystemExit(f"memory run on {clip} failed")
-    return usage.ru_maxrss / 1024
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"memory run on {clip} failed: {done.stderr[-500:]}")
+    return int(done.stdout.strip().splitlines()[-1]) / 1024
 
 
 def ensure_clip(folder: Path, frames: int, width: int, height: int, seed: int) -> Path:
@@ -160,7 +164,7 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         ref = reference_masks(clips[0], method)
         row("(a) reference, 1 process", time.perf_counter() - t0, len(ref))
-    sec, n = run_pipeline(clips[:1], runs / "b-exact", 1)
+    sec, n = run_pipeline(clips[:1], runs / "b-exact", 1)  # one clip: the exact SLIC is slow
     row("(b) pipeline, 1 worker, paper exact", sec, n)
     if not args.skip_reference:
         agree_exact = pixel_f1(ref, pipeline_masks(runs / "b-exact", "clip-0"))

@@ -58,52 +58,53 @@ def ok_clips(manifest: dict, only: list[str] | None = None) -> list[str]:
     return [n for n in names if only is None or n in only]
 
 
-def write_query_images(run_dir: Path, manifest: dict) -> dict[tuple[str, int], Path]:
-    """Write each query frame of every finished clip under ``RUN_DIR/images/<clip>/``."""
-    export = manifest["export"]
+def export_clip(run_dir: Path, name: str, export: dict, masks_dir: Path | None = None) -> list[dict]:
+    """Write one clip's query frames (and binary masks) and encode its instances.
+
+    Returns one entry per query frame: the image's facts, its path and its annotations
+    (without ids), for :func:`coco_dataset`. Clips are independent, so a run exports them in
+    parallel on its scheduler.
+    """
+    run_dir = Path(run_dir)
     ext = export["image_format"]
     params = [cv2.IMWRITE_JPEG_QUALITY, export["jpeg_quality"]] if ext == "jpg" else []
-    paths = {}
-    for name in ok_clips(manifest):
-        group = store.clip_group(run_dir, name, mode="r")
-        for q, (i, frame_name) in enumerate(zip(group.attrs["tfs"], group.attrs["query_names"])):
-            path = run_dir / "images" / name / f"{frame_name}.{ext}"
-            _atomic_image(path, cv2.cvtColor(group["ofs"][i], cv2.COLOR_RGB2BGR), params)
-            paths[(name, q)] = path
-    return paths
+    group = store.clip_group(run_dir, name, mode="r")
+    attrs = group.attrs
+    entries = []
+    for q, (i, frame_name) in enumerate(zip(attrs["tfs"], attrs["query_names"])):
+        path = run_dir / "images" / name / f"{frame_name}.{ext}"
+        _atomic_image(path, cv2.cvtColor(group["ofs"][i], cv2.COLOR_RGB2BGR), params)
+        labels = group["instances"][q]
+        if masks_dir is not None:
+            _atomic_image(Path(masks_dir) / name / f"{frame_name}.png", (labels > 0).astype(np.uint8) * 255)
+        annotations = []
+        for inst in range(1, int(labels.max()) + 1):
+            binary = labels == inst
+            if not binary.any():
+                continue
+            ann = {"category_id": 1, "iscrowd": 0, **encode_instance(binary)}
+            if export["polygons"]:
+                polys = polygons(binary)
+                if polys:
+                    ann["segmentation"] = polys
+            annotations.append(ann)
+        entries.append({"clip": name, "frame_name": frame_name, "source_frame": int(attrs["query_source_indices"][q]),
+                        "width": int(attrs["width"]), "height": int(attrs["height"]), "path": str(path),
+                        "annotations": annotations})
+    return entries
 
 
-def coco_dataset(run_dir: Path, manifest: dict, json_dir: Path, image_paths: dict, clips: list[str]) -> dict:
+def coco_dataset(manifest: dict, entries: list[dict], json_dir: Path) -> dict:
+    """A COCO instances dataset of export entries, ids from 1 in the entries' order."""
     export = manifest["export"]
     images, annotations = [], []
-    for name in clips:
-        group = store.clip_group(run_dir, name, mode="r")
-        attrs = group.attrs
-        for q in range(len(attrs["tfs"])):
-            image_id = len(images) + 1
-            images.append(
-                {
-                    "id": image_id,
-                    "file_name": os.path.relpath(image_paths[(name, q)], json_dir),
-                    "width": int(attrs["width"]),
-                    "height": int(attrs["height"]),
-                    "clip": name,
-                    "source_frame": int(attrs["query_source_indices"][q]),
-                    "frame_name": attrs["query_names"][q],
-                }
-            )
-            labels = group["instances"][q]
-            for inst in range(1, int(labels.max()) + 1):
-                binary = labels == inst
-                if not binary.any():
-                    continue
-                ann = {"id": len(annotations) + 1, "image_id": image_id, "category_id": 1, "iscrowd": 0,
-                       **encode_instance(binary)}
-                if export["polygons"]:
-                    polys = polygons(binary)
-                    if polys:
-                        ann["segmentation"] = polys
-                annotations.append(ann)
+    for e in entries:
+        image_id = len(images) + 1
+        images.append({"id": image_id, "file_name": os.path.relpath(e["path"], json_dir), "width": e["width"],
+                       "height": e["height"], "clip": e["clip"], "source_frame": e["source_frame"],
+                       "frame_name": e["frame_name"]})
+        for ann in e["annotations"]:
+            annotations.append({"id": len(annotations) + 1, "image_id": image_id, **ann})
     return {
         "info": {
             "description": f"dynlabel labels of workflow {manifest['workflow']['name']}",
@@ -140,23 +141,29 @@ def _check_overwrite(path: Path, overwrite: bool) -> None:
             raise UserError(f"{path}: exists and was not written by dynlabel; pass --overwrite to replace it")
 
 
-def export_coco(run_dir: Path, out: Path | None = None, *, overwrite: bool = False) -> list[Path]:
-    """Write the COCO instances JSON (and train/val files when the workflow asks for a split)."""
+def export_coco(run_dir: Path, out: Path | None = None, *, overwrite: bool = False,
+                entries: dict[str, list[dict]] | None = None) -> list[Path]:
+    """Write the COCO instances JSON (and train/val files when the workflow asks for a split).
+
+    ``entries`` are the clips' :func:`export_clip` results when the run made them already.
+    """
     run_dir = Path(run_dir)
     manifest = read_manifest(run_dir)
     out = Path(out) if out else run_dir / "instances.json"
-    _check_overwrite(out, overwrite)
-    image_paths = write_query_images(run_dir, manifest)
     clips = ok_clips(manifest)
-    written = []
     targets = [(out, clips)]
     split = manifest["export"].get("split")
     if split:
         train, val = split_clips(clips, split["val_fraction"], split["seed"])
         targets += [(out.with_name(f"{out.stem}_train.json"), train), (out.with_name(f"{out.stem}_val.json"), val)]
-    for path, subset in targets:
+    for path, _ in targets:
         _check_overwrite(path, overwrite)
-        atomic_write_json(path, coco_dataset(run_dir, manifest, path.parent.resolve(), image_paths, subset))
+    if entries is None:
+        entries = {name: export_clip(run_dir, name, manifest["export"]) for name in clips}
+    written = []
+    for path, subset in targets:
+        subset_entries = [e for name in subset for e in entries[name]]
+        atomic_write_json(path, coco_dataset(manifest, subset_entries, path.parent.resolve()))
         written.append(path)
     return written
 

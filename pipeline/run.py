@@ -11,6 +11,7 @@ from pathlib import Path
 
 import dask
 from dask.callbacks import Callback
+from dask.delayed import delayed
 
 from . import __version__, export, store
 from .errors import UserError
@@ -84,6 +85,22 @@ class _Progress(Callback):
 
     def _posttask(self, key, result, dsk, state, id):
         self.on_task(result)
+
+
+def compute_values(jobs: list, scheduler: str | None, workers: int | None) -> list:
+    """The values of a few independent delayed jobs, on the run's scheduler (checked by :func:`compute`)."""
+    if not jobs:
+        return []
+    if scheduler and "://" in scheduler:
+        from distributed import Client
+
+        with Client(scheduler, timeout="10s") as client:
+            return client.gather(client.compute(jobs))
+    kwargs = {"num_workers": workers} if workers else {}
+    name = scheduler or "threads"
+    if name == "processes":
+        kwargs["chunksize"] = 1
+    return list(dask.compute(*jobs, scheduler=name, **kwargs))
 
 
 def compute(graph: list, scheduler: str | None, workers: int | None, on_task) -> None:
@@ -277,7 +294,10 @@ def _run_locked(workflow, run_dir, clips, summaries, prints, plans, t0, *, sched
         "metrics": pooled.as_dict() if any_gt else None,
     }
     atomic_write_json(run_dir / export.MANIFEST, manifest)
-    exported = export.export_coco(run_dir, overwrite=True)
-    export.export_masks(run_dir)
+    ok = export.ok_clips(manifest)
+    jobs = [delayed(export.export_clip)(run_dir, name, manifest["export"], run_dir / "masks",
+                                        dask_key_name=f"export-{name}") for name in ok]
+    entries = dict(zip(ok, compute_values(jobs, scheduler, workers)))
+    exported = export.export_coco(run_dir, overwrite=True, entries=entries)
     return RunSummary(run_dir, list(summaries.values()), time.perf_counter() - t0, exported,
                       manifest["metrics"], stopped_by=stopped)

@@ -21,7 +21,7 @@ from stages.sampling import ofs_step, sample_tfs
 from stages.shadows import shadow_mask
 from stages.superpixels import slic_superpixels, superpixel_mask
 from stages.threshold import binary_difference, exceeds, noise_level, noise_threshold
-from stages.voting import vote_count, voted_mask
+from stages.voting import voted_mask
 
 from . import store
 from .errors import ClipError
