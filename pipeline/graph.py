@@ -81,7 +81,9 @@ def plan_clip(clip: Clip, method: MethodSettings, fingerprint: dict, resize) -> 
     plan.stages[("ingest", None)] = ingest
     vote_inputs = [ingest.key]
     if needs_background(method):
-        background = _plan("background", [ingest.key], {"noise_frames": method.ofs.noise_frames})
+        background = _plan("background", [ingest.key], {"noise_frames": method.ofs.noise_frames,
+                                                        "intensity": method.difference.intensity,
+                                                        "shadows": method.shadows.enabled})
         plan.stages[("background", None)] = background
         vote_inputs = [background.key, ingest.key]
     for q in range(method.tfs.count):

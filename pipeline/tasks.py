@@ -192,11 +192,16 @@ def run_background(task: StageTask, upstream: StageResult) -> StageResult:
         if pick.size < 3:
             raise ClipError(f"clip {task.clip.name}: a noise level needs 3 OFS frames, the clip has {n_ofs}")
         sample = np.stack([ofs[int(i)] for i in pick])
-        noise, background = noise_level(sample, per_channel=True, return_median=True)
-        grey = np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in sample])
-        store.write_clip_image(group, "noise", noise)
-        store.write_clip_image(group, "noise_grey", noise_level(grey))
-        store.write_clip_image(group, "background", background)
+        method = task.settings
+        colour = method.difference.intensity == "colour"
+        if colour or method.shadows.enabled:  # the colour median is the shadows' background
+            noise, background = noise_level(sample, per_channel=True, return_median=True)
+            store.write_clip_image(group, "background", background)
+            if colour:
+                store.write_clip_image(group, "noise", noise)
+        if not colour:
+            grey = np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in sample])
+            store.write_clip_image(group, "noise_grey", noise_level(grey))
         return {"frames": int(pick.size)}
 
     return _guarded(task, upstream, body)
