@@ -102,13 +102,13 @@ def build_graph(run_dir: Path, plans: list[ClipPlan], method: MethodSettings, fi
     for plan in plans:
         clip = plan.clip
 
-        def task(stage, q=None):
+        def task(stage, q=None, plan=plan):
             sp = plan.stages[(stage, q)]
-            return tasks.StageTask(str(run_dir), clip, stage, sp.key, q, method, sp.basis, force)
+            return tasks.StageTask(str(run_dir), plan.clip, stage, sp.key, q, method, sp.basis, force)
 
-        def name(stage, q=None):
+        def name(stage, q=None, plan=plan):
             token = plan.key(stage, q).split("-")[-1]
-            return f"{stage}-{clip.name}" + (f"-q{q:03d}" if q is not None else "") + f"-{token}"
+            return f"{stage}-{plan.clip.name}" + (f"-q{q:03d}" if q is not None else "") + f"-{token}"
 
         upstream = delayed(tasks.run_ingest, pure=True)(
             task("ingest"), fingerprints[clip.name], resize, dask_key_name=name("ingest"))

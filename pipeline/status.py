@@ -81,7 +81,7 @@ def recompute_reasons(states: list[StageState]) -> list[str]:
     """Lines like ``superpixels of clip bahnhof-03: n_segments 400 -> 800`` for stale results."""
     seen = []
     roots = [s for s in states if s.state == "stale" and not s.why.startswith("its input")]
-    for clip, stage, state, detail in summarize(roots):
+    for clip, stage, _state, detail in summarize(roots):
         why = detail.split(": ", 1)[-1] if ": " in detail else detail
         line = f"{stage} of clip {clip}: {why}"
         if line not in seen:
