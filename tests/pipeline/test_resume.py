@@ -160,3 +160,30 @@ def test_kill_minus_nine_then_rerun_gives_identical_outputs(tmp_path, clips_dir)
     a, b = outputs(summary.run_dir), outputs(clean.run_dir)
     assert a[0] == b[0] and a[1] == b[1]
     assert a[2].keys() == b[2].keys() and all(a[2][k] == b[2][k] for k in a[2])
+
+
+def test_a_full_disk_fails_the_stage_without_a_record_and_a_rerun_finishes(tmp_path, clips_dir, monkeypatch):
+    import errno
+
+    from pipeline import store
+
+    wf = load_workflow(small_workflow(tmp_path, clips_dir))
+    real = store.write_query
+
+    def full(group, name, q, value):
+        if name == "superpixel_mask" and str(group.store).endswith("cam-1"):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(group, name, q, value)
+
+    monkeypatch.setattr(store, "write_query", full)
+    summary = run_workflow(wf, scheduler="synchronous")
+    status = {c.name: (c.status, c.error) for c in summary.clips}
+    assert status["cam-0"] == ("ok", None) and status["cam-2"] == ("ok", None)
+    assert status["cam-1"][0] == "failed" and "No space left on device" in status["cam-1"][1]
+    records = tmp_path / "run" / "records" / "cam-1"
+    assert not list(records.glob("superpixels-q*[0-9].json"))  # nothing claims the missing masks
+    assert list(records.glob("superpixels-q*.failed.json"))
+    monkeypatch.setattr(store, "write_query", real)
+    again = run_workflow(wf)
+    assert not again.failed
+    assert ran(again) == {"cam-0": 0, "cam-1": 3 * QUERIES, "cam-2": 0}  # superpixels onwards, for cam-1 only
