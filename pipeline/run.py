@@ -158,14 +158,18 @@ def known_clips(run_dir: Path) -> frozenset[str]:
     return frozenset(p.name for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else frozenset()
 
 
-def plan_workflow(workflow: Workflow, run_dir: Path):
-    """Clips, fingerprints and plans of a workflow; a clip whose source cannot be read is failed."""
+def plan_workflow(workflow: Workflow, run_dir: Path, *, use_cache: bool = True):
+    """Clips, fingerprints and plans of a workflow; a clip whose source cannot be read is failed.
+
+    Content hashes are cached in ``RUN_DIR/cache/`` once the run directory exists.
+    """
     clips = expand_clips(workflow, known_clips(run_dir))
     summaries = {c.name: ClipSummary(c.name) for c in clips}
     prints, plans = {}, []
+    cache_dir = run_dir / "cache" if use_cache and run_dir.is_dir() else None
     for clip in clips:
         try:
-            prints[clip.name] = fingerprint(clip)
+            prints[clip.name] = fingerprint(clip, cache_dir / f"{clip.name}-source.json" if cache_dir else None)
         except OSError as exc:
             gone = not clip.path.exists()
             summaries[clip.name].status = "failed"

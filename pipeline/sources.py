@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import glob
 import hashlib
+import json
 import os
 import re
 from collections.abc import Iterator
@@ -157,24 +158,42 @@ def expand_clips(workflow, known: frozenset[str] = frozenset()) -> list[Clip]:
     return clips
 
 
-def fingerprint(clip: Clip) -> dict:
-    """Size, mtime and content hash of the files behind a clip's frame range."""
+def _source_files(clip: Clip) -> list[Path]:
+    return [clip.path] if clip.kind == "video" else image_files(clip.path)[clip.start : clip.stop]
+
+
+def fingerprint(clip: Clip, cache: Path | None = None) -> dict:
+    """Size, mtime and content hash of the files behind a clip's frame range.
+
+    With ``cache`` (a JSON file), the content hash of files whose names, sizes and
+    modification times are unchanged is taken from there, as DVC does, so that an
+    unchanged recording is not read again on every run.
+    """
+    files = _source_files(clip)
+    stats = [(f.name, st.st_size, st.st_mtime_ns) for f in files for st in [f.stat()]]
+    size = sum(s for _, s, _ in stats)
+    mtime = max((m for _, _, m in stats), default=0) / 1e9
+    stat_key = hashlib.blake2b(repr(stats).encode(), digest_size=16).hexdigest()
+    if cache is not None:
+        try:
+            cached = json.loads(cache.read_text())
+            if cached.get("stat_key") == stat_key:
+                return cached["fingerprint"]
+        except (FileNotFoundError, json.JSONDecodeError, KeyError):
+            pass
     h = hashlib.blake2b(digest_size=16)
-    if clip.kind == "video":
-        files = [clip.path]
-    else:
-        files = image_files(clip.path)[clip.start : clip.stop]
-    size = 0
-    mtime = 0.0
     for f in files:
-        st = f.stat()
-        size += st.st_size
-        mtime = max(mtime, st.st_mtime)
         h.update(f.name.encode())
         with open(f, "rb") as fh:
             for block in iter(lambda: fh.read(1 << 22), b""):
                 h.update(block)
-    return {"files": len(files), "size": size, "mtime": mtime, "blake2b": h.hexdigest()}
+    result = {"files": len(files), "size": size, "mtime": mtime, "blake2b": h.hexdigest()}
+    if cache is not None:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        tmp = cache.with_name(f".{cache.name}.tmp")
+        tmp.write_text(json.dumps({"stat_key": stat_key, "fingerprint": result}))
+        os.replace(tmp, cache)
+    return result
 
 
 def _resize_to(shape: tuple[int, int], resize) -> tuple[int, int] | None:

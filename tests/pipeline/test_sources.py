@@ -99,3 +99,28 @@ def test_segments_range_and_resize_end_to_end(video, clip_folder, tmp_path):
     assert (summary.run_dir / "masks" / "road-seg000" / f"{names[0]}.png").is_file()
     cam = next(c for c in summary.clips if c.name == "cam")
     assert cam.metrics is not None and cam.metrics["frames"] == 3  # GT resized to the resized frames
+
+
+def test_fingerprint_reuses_the_hash_of_unchanged_files(tmp_path):
+    import json
+    import os
+
+    from pipeline.sources import fingerprint
+
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for i in range(3):
+        cv2.imwrite(str(folder / f"{i}.png"), np.full((4, 4, 3), i, np.uint8))
+    clip = Clip("c", "images", folder)
+    cache = tmp_path / "cache" / "c.json"
+    first = fingerprint(clip, cache)
+    assert first == fingerprint(clip) and first["files"] == 3
+    data = json.loads(cache.read_text())
+    data["fingerprint"]["blake2b"] = "from-the-cache"
+    cache.write_text(json.dumps(data))
+    assert fingerprint(clip, cache)["blake2b"] == "from-the-cache"  # not read again
+    cv2.imwrite(str(folder / "1.png"), np.full((4, 4, 3), 99, np.uint8))
+    st = (folder / "1.png").stat()
+    os.utime(folder / "1.png", ns=(st.st_atime_ns, st.st_mtime_ns + 1000))
+    changed = fingerprint(clip, cache)
+    assert changed["blake2b"] not in ("from-the-cache", first["blake2b"])
