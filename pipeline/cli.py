@@ -23,6 +23,8 @@ from .errors import UserError
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Label dynamic objects in static-camera clips.")
 export_app = typer.Typer(no_args_is_help=True, help="Export a finished run again, without recomputing.")
 app.add_typer(export_app, name="export")
+import_app = typer.Typer(no_args_is_help=True, help="Import labelled data from elsewhere as COCO instances.")
+app.add_typer(import_app, name="import")
 
 err = Console(stderr=True, highlight=False)
 out = Console(highlight=False, width=None if sys.stdout.isatty() else 120)
@@ -197,6 +199,75 @@ def report(run_dir: Annotated[Path, typer.Argument(help="a finished run director
         out.print(f"wrote {write_report(run_dir)}")
     except UserError as exc:
         _fail(exc)
+
+
+@import_app.command("carla")
+def import_carla_cmd(
+    source: Annotated[Path, typer.Argument(help="folder with CameraRGB/ and CameraSeg/")],
+    output: Annotated[Path, typer.Option("--output", "-o", help="COCO JSON to write")],
+    carla: Annotated[str, typer.Option(help="tag table: 0.8, 0.9 or 0.9.14")] = "0.8",
+    tags: Annotated[Optional[str], typer.Option(help="dynamic tags, comma-separated (instead of --carla)")] = None,
+    min_area: Annotated[int, typer.Option(min=0, help="smallest instance, pixels")] = 50,
+    exclude_bottom: Annotated[int, typer.Option(min=0, help="leave out this many bottom rows (the ego hood)")] = 0,
+    exclude_mask: Annotated[Optional[Path], typer.Option(help="leave out the non-zero pixels of this image")] = None,
+):
+    """Convert CARLA renderings (tag in the red channel of the segmentation) into COCO instances."""
+    from .carla import TAG_TABLES, import_carla
+
+    try:
+        if tags:
+            table = tuple(int(t) for t in tags.split(","))
+        elif carla in TAG_TABLES:
+            table = TAG_TABLES[carla]
+        else:
+            raise UserError(f"--carla {carla}: use one of {', '.join(TAG_TABLES)} or give --tags")
+        data = import_carla(source / "CameraRGB", source / "CameraSeg", output, tags=table, min_area=min_area,
+                            exclude_bottom=exclude_bottom, exclude_mask=exclude_mask)
+    except UserError as exc:
+        _fail(exc)
+    out.print(f"wrote {output}: {len(data['images'])} images, {len(data['annotations'])} instances")
+
+
+@app.command()
+def train(workflow: Annotated[Path, typer.Argument(help="training workflow YAML")]):
+    """Train Mask R-CNN (static/dynamic) from COCO files: stage 1, then one model per stage-2 variant."""
+    try:
+        from training.config import load_train_workflow
+        from training.train import run_training
+    except ImportError as exc:
+        _fail(UserError(f"training needs the optional extra: pip install 'dynlabel[train]' ({exc})"))
+    try:
+        wf = load_train_workflow(workflow)
+
+        def on_epoch(stage, epoch, epochs, stats):
+            terms = ", ".join(f"{k} {v:.3f}" for k, v in stats.items() if k.startswith("loss"))
+            out.print(f"{stage} epoch {epoch}/{epochs}: {terms} ({stats['seconds']:.1f} s)")
+
+        models = run_training(wf, on_epoch=on_epoch)
+    except (UserError, FileNotFoundError, ValueError) as exc:
+        _fail(exc)
+    for variant, path in models.items():
+        out.print(f"wrote {path} ({variant})")
+
+
+@app.command()
+def predict(
+    model: Annotated[Path, typer.Argument(help="a model file from `label train`")],
+    frames: Annotated[list[Path], typer.Argument(help="images, folders of images or videos")],
+    output: Annotated[Path, typer.Option("--output", "-o", help="folder for masks and results.json")],
+    score_threshold: Annotated[float, typer.Option(min=0, max=1)] = 0.5,
+    device: Annotated[str, typer.Option(help="auto, cpu, cuda ...")] = "auto",
+):
+    """Per frame a binary mask PNG (0/255) and COCO results with scores."""
+    try:
+        from training.predict import predict as run_predict
+    except ImportError as exc:
+        _fail(UserError(f"prediction needs the optional extra: pip install 'dynlabel[train]' ({exc})"))
+    try:
+        n = run_predict(model, frames, output, score_threshold=score_threshold, device=device)
+    except (FileNotFoundError, ValueError) as exc:
+        _fail(exc)
+    out.print(f"wrote {n} masks and {output / 'results.json'}")
 
 
 @export_app.command("coco")
