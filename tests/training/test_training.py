@@ -117,3 +117,21 @@ def test_missing_weights_and_data_are_clear_errors(demo_coco, tmp_path):
     result = CliRunner().invoke(app, ["train", str(path)])
     assert result.exit_code == 2 and "data.real: no such file" in result.stderr
 
+
+
+def test_weights_from_local_files_load_through_the_real_path(tmp_path):
+    import torchvision
+    from torchvision.models.detection import MaskRCNN
+    from torchvision.models.detection.backbone_utils import resnet_fpn_backbone
+
+    torch.manual_seed(1)
+    coco_like = MaskRCNN(resnet_fpn_backbone(backbone_name="resnet18", weights=None), num_classes=91)
+    torch.save(coco_like.state_dict(), tmp_path / "detector.pt")  # a 91-class detector, made here
+    model = build_model("resnet18", weights=str(tmp_path / "detector.pt"))
+    own = model.state_dict()
+    assert torch.equal(own["backbone.body.layer1.0.conv1.weight"], coco_like.state_dict()["backbone.body.layer1.0.conv1.weight"])
+    assert own["roi_heads.box_predictor.cls_score.weight"].shape[0] == 2  # the head is ours, not COCO's
+    resnet = torchvision.models.resnet18(weights=None)
+    torch.save(resnet.state_dict(), tmp_path / "resnet18.pt")  # ImageNet-style backbone weights, made here
+    model = build_model("resnet18", backbone_weights=str(tmp_path / "resnet18.pt"))
+    assert torch.equal(model.backbone.body.conv1.weight, resnet.conv1.weight)
