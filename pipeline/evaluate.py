@@ -84,6 +84,16 @@ def _number(name: str) -> int | None:
     return int(m.group(1)) if m else None
 
 
+def ground_truth_file(folder: Path, frame: str) -> Path | None:
+    """A frame's ground-truth image in ``folder``: CDnet's ``gt%06d.png`` in a ``groundtruth/``
+    folder (for frames named ``in000123``), else a mask with the frame's own stem."""
+    folder = Path(folder)
+    n = _number(frame)
+    candidates = [folder / f"gt{n:06d}.png"] if n is not None and folder.name == "groundtruth" else []
+    candidates += [folder / f"{frame}{suffix}" for suffix in (".png", ".bmp", ".tif")]
+    return next((c for c in candidates if c.is_file()), None)
+
+
 def score_cdnet(preds, gt_dir: Path) -> Iterator[FrameScore]:
     """CDnet rules: ROI.bmp, temporalROI.txt, GT 255 positive, 0 and 50 negative, 85 and 170 ignored."""
     gt_dir = Path(gt_dir)
@@ -103,8 +113,8 @@ def score_cdnet(preds, gt_dir: Path) -> Iterator[FrameScore]:
         n = _number(p.frame)
         if n is None or not first <= n <= last:
             continue
-        gt_file = folder / f"gt{n:06d}.png"
-        if not gt_file.is_file():
+        gt_file = ground_truth_file(folder, p.frame)
+        if gt_file is None:
             continue
         gt = cv2.imread(str(gt_file), cv2.IMREAD_GRAYSCALE)
         r = roi if roi is not None and roi.shape == gt.shape else None

@@ -58,6 +58,11 @@ def ok_clips(manifest: dict, only: list[str] | None = None) -> list[str]:
     return [n for n in names if only is None or n in only]
 
 
+def _write_mask(folder: Path, clip: str, frame_name: str, labels: np.ndarray) -> None:
+    """The binary mask (0/255, the union of the instances) of one query frame."""
+    _atomic_image(folder / clip / f"{frame_name}.png", (labels > 0).astype(np.uint8) * 255)
+
+
 def export_clip(run_dir: Path, name: str, export: dict, masks_dir: Path | None = None) -> list[dict]:
     """Write one clip's query frames (and binary masks) and encode its instances.
 
@@ -76,7 +81,7 @@ def export_clip(run_dir: Path, name: str, export: dict, masks_dir: Path | None =
         _atomic_image(path, cv2.cvtColor(group["ofs"][i], cv2.COLOR_RGB2BGR), params)
         labels = group["instances"][q]
         if masks_dir is not None:
-            _atomic_image(Path(masks_dir) / name / f"{frame_name}.png", (labels > 0).astype(np.uint8) * 255)
+            _write_mask(Path(masks_dir), name, frame_name, labels)
         annotations = []
         for inst in range(1, int(labels.max()) + 1):
             binary = labels == inst
@@ -177,7 +182,6 @@ def export_masks(run_dir: Path, out: Path | None = None) -> int:
     for name in ok_clips(manifest):
         group = store.clip_group(run_dir, name, mode="r")
         for q, frame_name in enumerate(group.attrs["query_names"]):
-            mask = (group["instances"][q] > 0).astype(np.uint8) * 255
-            _atomic_image(out / name / f"{frame_name}.png", mask)
+            _write_mask(out, name, frame_name, group["instances"][q])
             n += 1
     return n

@@ -9,7 +9,6 @@ from __future__ import annotations
 import html
 import json
 import os
-import re
 from collections import defaultdict
 from pathlib import Path
 
@@ -22,6 +21,7 @@ from stages.threshold import adaptive_binary_difference, binary_difference
 
 from . import store
 from .errors import UserError
+from .evaluate import ground_truth_file
 from .export import read_manifest
 from .metrics import IGNORED
 from .overlay import draw_instances
@@ -74,13 +74,7 @@ def _heat(count: np.ndarray, n: int) -> np.ndarray:
 
 def _ground_truth(source: dict, frame: str, shape) -> np.ndarray | None:
     folder = source.get("ground_truth")
-    if not folder:
-        return None
-    folder = Path(folder)
-    m = re.search(r"(\d+)$", frame)
-    candidates = ([folder / f"gt{int(m.group(1)):06d}.png"] if m and folder.name == "groundtruth" else [])
-    candidates.append(folder / f"{frame}.png")
-    f = next((c for c in candidates if c.is_file()), None)
+    f = ground_truth_file(Path(folder), frame) if folder else None
     if f is None:
         return None
     gt = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
