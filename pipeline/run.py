@@ -87,6 +87,14 @@ class _Progress(Callback):
         self.on_task(result)
 
 
+def _local_options(name: str, workers: int | None) -> dict:
+    """dask.compute options of a local scheduler."""
+    options = {"num_workers": workers} if workers else {}
+    if name == "processes":
+        options["chunksize"] = 1  # dask batches 6 ready tasks to one process by default: serial for us
+    return options
+
+
 def compute_values(jobs: list, scheduler: str | None, workers: int | None) -> list:
     """The values of a few independent delayed jobs, on the run's scheduler (checked by :func:`compute`)."""
     if not jobs:
@@ -96,11 +104,8 @@ def compute_values(jobs: list, scheduler: str | None, workers: int | None) -> li
 
         with Client(scheduler, timeout="10s") as client:
             return client.gather(client.compute(jobs))
-    kwargs = {"num_workers": workers} if workers else {}
     name = scheduler or "threads"
-    if name == "processes":
-        kwargs["chunksize"] = 1
-    return list(dask.compute(*jobs, scheduler=name, **kwargs))
+    return list(dask.compute(*jobs, scheduler=name, **_local_options(name, workers)))
 
 
 def compute(graph: list, scheduler: str | None, workers: int | None, on_task) -> None:
@@ -128,11 +133,8 @@ def compute(graph: list, scheduler: str | None, workers: int | None, on_task) ->
     name = scheduler or "threads"
     if name not in ("threads", "processes", "synchronous", "sync"):
         raise UserError(f"--scheduler {scheduler}: use threads, processes, synchronous or a tcp:// address")
-    kwargs = {"num_workers": workers} if workers else {}
-    if name == "processes":
-        kwargs["chunksize"] = 1  # dask batches 6 ready tasks to one process by default: serial for us
     with _Progress(on_task):
-        dask.compute(*graph, scheduler=name, **kwargs)
+        dask.compute(*graph, scheduler=name, **_local_options(name, workers))
 
 
 def _evaluate_clip(run_dir: Path, clip, summary: ClipSummary) -> Counts | None:

@@ -183,6 +183,13 @@ def superpixel_kwargs(s: SuperpixelSettings, scaling: Scaling, height: int, widt
     return slic_kw, mask_kw
 
 
+def shadow_kwargs(s: ShadowSettings, scaling: Scaling, height: int, width: int) -> dict:
+    """Keyword arguments of :func:`stages.shadows.shadow_mask` (the window scales with the frame)."""
+    f = scaling.factor(height, width)
+    return dict(min_ratio=s.min_ratio, max_ratio=s.max_ratio, max_chroma=s.max_chroma,
+                min_correlation=s.min_correlation, window=_odd_at_least(s.window * f, 3))
+
+
 def morphology_kwargs(s: MorphologySettings, scaling: Scaling, height: int, width: int) -> dict:
     """Keyword arguments of :func:`stages.morphology.morphological_filter`."""
     f = scaling.factor(height, width)

@@ -25,7 +25,6 @@ QUERY_ARRAYS = {
 # three times the write itself, and nothing here infers "done" from which chunks exist. zarr keeps
 # this per opened array and forgets it on reopening (zarr.open_array ignores `config`), so it is
 # set for the process, in every process that imports the store (workers included).
-WRITE_ALL = {"write_empty_chunks": True}
 zarr.config.set({"array.write_empty_chunks": True})
 
 
@@ -67,7 +66,6 @@ def create_clip(run_dir: Path, clip: str, n_ofs: int, height: int, width: int, n
         dtype="uint8",
         compressors=compressor(),
         fill_value=0,
-        config=WRITE_ALL,
     )
     for name, dtype in QUERY_ARRAYS.items():
         group.create_array(
@@ -77,7 +75,6 @@ def create_clip(run_dir: Path, clip: str, n_ofs: int, height: int, width: int, n
             dtype=dtype,
             compressors=compressor(),
             fill_value=0,
-            config=WRITE_ALL,
         )
     return group
 
@@ -85,7 +82,7 @@ def create_clip(run_dir: Path, clip: str, n_ofs: int, height: int, width: int, n
 def write_clip_image(group: zarr.Group, name: str, noise: np.ndarray) -> None:
     """A per-clip image (noise level, background), one chunk."""
     arr = group.create_array(name, shape=noise.shape, chunks=noise.shape, dtype=noise.dtype,
-                             compressors=compressor(), fill_value=0.0, overwrite=True, config=WRITE_ALL)
+                             compressors=compressor(), fill_value=0.0, overwrite=True)
     arr[:] = noise
 
 

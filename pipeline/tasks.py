@@ -26,7 +26,12 @@ from stages.voting import voted_mask
 from . import store
 from .errors import ClipError
 from .records import Records
-from .settings import instance_kwargs, morphology_kwargs, superpixel_kwargs
+from .settings import (
+    instance_kwargs,
+    morphology_kwargs,
+    shadow_kwargs,
+    superpixel_kwargs,
+)
 from .sources import Clip, iter_ofs, source_frame_count, video_fps
 
 MIN_SHIFT = 0.5  # pixels: a smaller estimated camera shift is noise, and is not applied
@@ -171,11 +176,6 @@ def _ofs_estimate(clip: Clip, step: int, max_frames: int | None) -> int:
     return min(n, max_frames) if max_frames else n
 
 
-def _odd(x: float) -> int:
-    n = max(3, int(round(x)))
-    return n if n % 2 else n + 1
-
-
 def _query(group, q: int) -> tuple[int, np.ndarray]:
     i = group.attrs["tfs"][q]
     return i, group["ofs"][i]
@@ -267,11 +267,9 @@ def run_votes(tasks_: list[StageTask], upstream: StageResult) -> list[StageResul
             seconds = (time.perf_counter() - t0) / len(votes)
             for t, v in zip(todo, votes):
                 voted = voted_mask(v.count, v.n, method.voting.tau_c)
-                sh = method.shadows
-                if sh.enabled:
-                    voted &= ~shadow_mask(v.query, background, min_ratio=sh.min_ratio, max_ratio=sh.max_ratio,
-                                          max_chroma=sh.max_chroma, min_correlation=sh.min_correlation,
-                                          window=_odd(sh.window * method.scaling.factor(*v.query.shape[:2])))
+                if method.shadows.enabled:
+                    voted &= ~shadow_mask(v.query, background,
+                                          **shadow_kwargs(method.shadows, method.scaling, *v.query.shape[:2]))
                 records.forget_after(name, "vote", t.query)
                 store.write_query(group, "vote", t.query, v.count)
                 store.write_query(group, "voted", t.query, voted)
