@@ -7,18 +7,22 @@
 Rows, all in one run on this machine:
   (a) a plain single-process reference of the paper's method written here: numpy, scipy and
       scikit-image, one query frame after another, the `paper` preset's values;
-  (b) the pipeline, 1 worker process, the `paper` preset, exact and with the fast superpixel
-      setting (SLIC at half scale, only around the voted mask);
-  (c) the same with 2 worker processes on 4 clips;
+  (b) the pipeline, 1 worker, the `paper` preset, exact and with the fast superpixel
+      setting (SLIC on the frame shrunk to a longer side of 640, only around the voted mask);
+  (c) the same with 2 workers on 4 clips;
   peak resident memory of one worker for clips of 50 and 200 OFS frames;
-  pixel F1 of (b) against (a), and on CDnet highway (when ../shared is there) the F1 against
-  the ground truth of the exact and the fast setting.
+  pixel F1 of (b) against (a), and on CDnet highway (``--cdnet``, by default ../shared's copy
+  when it is there) the F1 against the ground truth of the exact and the fast setting.
+
+The machine is noisy: each of (a), (b) fast and (c) is timed ``--repeat`` times, interleaved,
+and the best time counts (as ``timeit`` does). Every timed run writes a fresh run directory.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -37,7 +41,12 @@ from pipeline.settings import instance_kwargs, morphology_kwargs, superpixel_kwa
 from pipeline.workflow import parse_workflow
 from stages.sampling import sample_tfs
 
-FAST = {"superpixels": {"scale": 0.5, "region": "voted"}}
+# SLIC at the 640-pixel scale of the paper's frames (a third of 1080p), only around the voted mask
+FAST = {"superpixels": {"max_side": 640, "region": "voted"}}
+# the same shrinking as a factor: on 320x240 CDnet frames `max_side` changes nothing, so the
+# quality check also runs SLIC at a third of their size, a harsher test than 1080p -> 640
+FAST_FACTOR = {"superpixels": {"scale": 1 / 3, "region": "voted"}}
+CDNET = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cdnet-highway-dev"
 
 
 # ---------------------------------------------------------------- (a) the plain reference
@@ -87,9 +96,11 @@ def workflow(clips: list[Path], output: Path, extra: dict | None = None):
 
 
 def run_pipeline(clips, output, workers, extra=None) -> tuple[float, int]:
+    """Seconds and query frames of one run from scratch (the old run directory is removed first)."""
+    shutil.rmtree(output, ignore_errors=True)
     wf = workflow(clips, output, extra)
     t0 = time.perf_counter()
-    summary = run_workflow(wf, scheduler="threads", workers=workers, force=True)
+    summary = run_workflow(wf, scheduler="threads", workers=workers)
     seconds = time.perf_counter() - t0
     if summary.failed:
         raise SystemExit(f"pipeline failed: {[c.error for c in summary.failed]}")
@@ -138,6 +149,16 @@ def ensure_clip(folder: Path, frames: int, width: int, height: int, seed: int) -
     return folder
 
 
+def cdnet_f1(folder: Path, work: Path) -> dict[str, float]:
+    """F1 against CDnet's ground truth of the exact and the fast superpixel settings (quality.py's clips)."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from quality import score
+
+    variants = {"exact": {"preset": "paper"}, "fast": {"preset": "paper", **FAST},
+                "fast, SLIC at 1/3 size": {"preset": "paper", **FAST_FACTOR}}
+    return {name: score(folder, v, work / f"cdnet-{k}", 300, 6)["f1"] for k, (name, v) in enumerate(variants.items())}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("clips", nargs="*", type=Path, help="more clips to time the pipeline on")
@@ -145,6 +166,9 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=50)
     ap.add_argument("--long-frames", type=int, default=200)
     ap.add_argument("--clips-for-scaling", type=int, default=4)
+    ap.add_argument("--repeat", type=int, default=3, help="timings of (a), (b) fast and (c); the best counts")
+    ap.add_argument("--cdnet", type=Path, default=CDNET if CDNET.is_dir() else None,
+                    help="a CDnet-layout folder for the quality check of the fast setting")
     ap.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "dynlabel-speed")
     ap.add_argument("--skip-reference", action="store_true", help="leave out (a), the slow part")
     args = ap.parse_args(argv)
@@ -153,51 +177,61 @@ def main(argv=None) -> int:
     clips = [ensure_clip(data / f"clip-{k}", args.frames, width, height, 100 + k) for k in range(args.clips_for_scaling)]
     long_clip = ensure_clip(data / "long", args.long_frames, width, height, 200)
     runs = args.work / "runs"
-    rows = []
+    A, B_EXACT, B_FAST, C_FAST, B_DEFAULT = (
+        "(a) reference, 1 process", "(b) pipeline, 1 worker, paper exact",
+        "(b) pipeline, 1 worker, paper + fast superpixels", "(c) pipeline, 2 workers, paper + fast superpixels",
+        "(b) pipeline, 1 worker, default preset")
+    best: dict[str, float] = {}
+    notes: dict[str, str] = {}
 
-    def row(name, seconds, queries, note=""):
-        rows.append((name, seconds / queries, note))
-        print(f"  {name}: {seconds / queries:.3f} s per query frame {note}", file=sys.stderr, flush=True)
+    def record(name, seconds, queries, note=""):
+        spq = seconds / queries
+        best[name] = min(best.get(name, spq), spq)
+        notes[name] = note
+        print(f"  {name}: {spq:.3f} s per query frame {note}", file=sys.stderr, flush=True)
 
     method = workflow(clips[:1], runs / "x").method
-    if not args.skip_reference:
-        t0 = time.perf_counter()
-        ref = reference_masks(clips[0], method)
-        row("(a) reference, 1 process", time.perf_counter() - t0, len(ref))
     sec, n = run_pipeline(clips[:1], runs / "b-exact", 1)  # one clip: the exact SLIC is slow
-    row("(b) pipeline, 1 worker, paper exact", sec, n)
+    record(B_EXACT, sec, n)
+    for _ in range(args.repeat):  # interleaved, so that a slow spell of the machine hits all three
+        if not args.skip_reference:
+            t0 = time.perf_counter()
+            ref = reference_masks(clips[0], method)
+            record(A, time.perf_counter() - t0, len(ref))
+        sec, n = run_pipeline(clips, runs / "b-fast", 1, FAST)
+        record(B_FAST, sec, n, f"({len(clips)} clips)")
+        sec, n = run_pipeline(clips, runs / "c-fast", 2, FAST)
+        record(C_FAST, sec, n, f"({len(clips)} clips)")
     if not args.skip_reference:
         agree_exact = pixel_f1(ref, pipeline_masks(runs / "b-exact", "clip-0"))
-    sec_b, n_b = run_pipeline(clips, runs / "b-fast", 1, FAST)
-    row("(b) pipeline, 1 worker, paper + fast superpixels", sec_b, n_b, f"({len(clips)} clips)")
-    if not args.skip_reference:
         agree_fast = pixel_f1(ref, pipeline_masks(runs / "b-fast", "clip-0"))
-    sec_c, n_c = run_pipeline(clips, runs / "c-fast", 2, FAST)
-    row("(c) pipeline, 2 workers, paper + fast superpixels", sec_c, n_c, f"({len(clips)} clips)")
-    sec_d, n_d = run_pipeline(clips, runs / "b-default", 1, {"preset": "default"})
-    row("(b) pipeline, 1 worker, default preset", sec_d, n_d, f"({len(clips)} clips)")
+    sec, n = run_pipeline(clips, runs / "b-default", 1, {"preset": "default"})
+    record(B_DEFAULT, sec, n, f"({len(clips)} clips)")
     for extra in args.clips:
-        sec_x, n_x = run_pipeline([extra], runs / f"extra-{extra.stem}", 1, FAST)
-        row(f"(b) pipeline on {extra.name}", sec_x, n_x)
+        sec, n = run_pipeline([extra], runs / f"extra-{extra.stem}", 1, FAST)
+        record(f"(b) pipeline on {extra.name}", sec, n)
     mem50 = peak_memory_mb(clips[0], runs / "m50", FAST)
     mem200 = peak_memory_mb(long_clip, runs / "m200", FAST)
+    cdnet = cdnet_f1(args.cdnet, runs) if args.cdnet else None
 
-    print(f"\n{width}x{height}, {args.frames} OFS frames and 5 queries per clip, this machine ({os.cpu_count()} cores)\n")
+    print(f"\n{width}x{height}, {args.frames} OFS frames and 5 queries per clip, this machine "
+          f"({os.cpu_count()} cores), best of {args.repeat} for (a), (b) fast and (c)\n")
     print("| run | s per query frame |\n|---|---:|")
-    for name, spq, note in rows:
-        print(f"| {name} {note} | {spq:.3f} |")
-    by = {name: spq for name, spq, _ in rows}
+    for name, spq in best.items():
+        print(f"| {name} {notes[name]} | {spq:.3f} |")
     print()
     if not args.skip_reference:
-        a = by["(a) reference, 1 process"]
-        print(f"- a/b, paper exact: {a / by['(b) pipeline, 1 worker, paper exact']:.1f}x; "
-              f"pixel F1 of (b) against (a): {agree_exact:.4f}")
-        print(f"- a/b, fast superpixels: {a / by['(b) pipeline, 1 worker, paper + fast superpixels']:.1f}x; "
-              f"pixel F1 against (a): {agree_fast:.4f}")
-    print(f"- b/c (2 workers over 1, throughput): "
-          f"{by['(b) pipeline, 1 worker, paper + fast superpixels'] / by['(c) pipeline, 2 workers, paper + fast superpixels']:.2f}x")
+        a = best[A]
+        print(f"- a/b, paper exact: {a / best[B_EXACT]:.1f}x; pixel F1 of (b) against (a): {agree_exact:.4f}")
+        print(f"- a/b, fast superpixels: {a / best[B_FAST]:.1f}x; pixel F1 against (a): {agree_fast:.4f}")
+    print(f"- b/c (2 workers over 1, throughput): {best[B_FAST] / best[C_FAST]:.2f}x")
     print(f"- peak memory of a worker: {mem50:.0f} MB for {args.frames} OFS frames, {mem200:.0f} MB for "
           f"{args.long_frames} ({mem200 / mem50:.2f}x)")
+    if cdnet:
+        print(f"- F1 against the ground truth of {args.cdnet.name} (quality.py's clips): "
+              + ", ".join(f"{k} {v:.4f}" for k, v in cdnet.items())
+              + f"; drop of the fast setting {cdnet['exact'] - cdnet['fast']:+.4f}, "
+                f"at 1/3 size {cdnet['exact'] - cdnet['fast, SLIC at 1/3 size']:+.4f}")
     return 0
 
 

@@ -137,22 +137,35 @@ def compute(graph: list, scheduler: str | None, workers: int | None, on_task) ->
         dask.compute(*graph, scheduler=name, **_local_options(name, workers))
 
 
-def _evaluate_clip(run_dir: Path, clip, summary: ClipSummary) -> Counts | None:
-    """Score a clip's masks against its ground truth with :mod:`pipeline.evaluate`'s rules."""
+def _evaluate_clip(run_dir: Path, clip) -> tuple[Counts | None, dict | None]:
+    """Pooled counts and the summary of a clip's masks against its ground truth (:mod:`pipeline.evaluate`'s rules)."""
     if clip.ground_truth is None:
-        return None
+        return None, None
     group = store.clip_group(run_dir, clip.name, mode="r")
     preds = [Prediction(clip.name, name, group["instances"][q] > 0)
              for q, name in enumerate(group.attrs["query_names"])]
     gt = clip.ground_truth
     scores = list(score_cdnet(preds, gt.parent) if gt.name == "groundtruth" else score_masks(preds, gt))
     if not scores:
-        return None
-    summary.metrics = summarize(scores)
+        return None, None
     total = Counts()
     for sc in scores:
         total += sc.counts
-    return total
+    return total, summarize(scores)
+
+
+def finish_clip(run_dir: Path, clip, export_settings: dict, masks_dir: Path) -> dict:
+    """A labelled clip's export entries (images, masks, annotations), sizes and scores.
+
+    One job per clip, run on the run's scheduler, so that clips finish in parallel.
+    """
+    group = store.clip_group(run_dir, clip.name, mode="r")
+    queries = len(group.attrs["tfs"])
+    entries = export.export_clip(run_dir, clip.name, export_settings, masks_dir)
+    counts, metrics = _evaluate_clip(run_dir, clip)
+    return {"n_ofs": int(group["ofs"].shape[0]), "queries": queries,
+            "instances": sum(len(e["annotations"]) for e in entries), "counts": counts, "metrics": metrics,
+            "entries": entries}
 
 
 def known_clips(run_dir: Path) -> frozenset[str]:
@@ -276,18 +289,18 @@ def _run_locked(workflow, run_dir, clips, summaries, prints, plans, t0, *, sched
             s.error = "stopped by --fail-fast" if stopped else "left out by --only"
 
     by_name = {c.name: c for c in clips}
+    ok = [s.name for s in summaries.values() if s.status == "ok"]
+    export_settings = workflow.export.model_dump(mode="json")
+    jobs = [delayed(finish_clip)(run_dir, by_name[name], export_settings, run_dir / "masks",
+                                 dask_key_name=f"export-{name}") for name in ok]
+    finished = dict(zip(ok, compute_values(jobs, scheduler, workers)))
     pooled = Counts()
     any_gt = False
-    for s in summaries.values():
-        if s.status != "ok":
-            continue
-        group = store.clip_group(run_dir, s.name, mode="r")
-        s.n_ofs = int(group["ofs"].shape[0])
-        s.queries = len(group.attrs["tfs"])
-        s.instances = int(sum(int(group["instances"][q].max()) for q in range(s.queries)))
-        counts = _evaluate_clip(run_dir, by_name[s.name], s)
-        if counts is not None:
-            pooled += counts
+    for name, done in finished.items():
+        s = summaries[name]
+        s.n_ofs, s.queries, s.instances, s.metrics = done["n_ofs"], done["queries"], done["instances"], done["metrics"]
+        if done["counts"] is not None:
+            pooled += done["counts"]
             any_gt = True
 
     manifest = {
@@ -295,15 +308,12 @@ def _run_locked(workflow, run_dir, clips, summaries, prints, plans, t0, *, sched
         "finished": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "workflow": {"name": workflow.name, "file": workflow.source, "preset": workflow.preset},
         "settings": method.model_dump(mode="json"),
-        "export": workflow.export.model_dump(mode="json"),
+        "export": export_settings,
         "clips": [{**summaries[c.name].as_dict(), "source": c.describe()} for c in clips],
         "metrics": pooled.as_dict() if any_gt else None,
     }
     atomic_write_json(run_dir / export.MANIFEST, manifest)
-    ok = export.ok_clips(manifest)
-    jobs = [delayed(export.export_clip)(run_dir, name, manifest["export"], run_dir / "masks",
-                                        dask_key_name=f"export-{name}") for name in ok]
-    entries = dict(zip(ok, compute_values(jobs, scheduler, workers)))
+    entries = {name: done["entries"] for name, done in finished.items()}
     exported = export.export_coco(run_dir, overwrite=True, entries=entries)
     return RunSummary(run_dir, list(summaries.values()), time.perf_counter() - t0, exported,
                       manifest["metrics"], stopped_by=stopped)

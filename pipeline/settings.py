@@ -93,7 +93,9 @@ class SuperpixelSettings(_Strict):
     sigma: float = Field(1.0, ge=0, description="pixels at the reference resolution")
     max_num_iter: int = Field(10, ge=1)
     scale: float = Field(1.0, gt=0, le=1, description="run SLIC at this fraction of the frame size (faster)")
+    max_side: int | None = Field(None, ge=16, description="run SLIC on the frame shrunk to at most this longer side")
     region: Literal["frame", "voted"] = Field("frame", description="voted: SLIC only on boxes around the voted mask")
+    region_margin: float = Field(2.0, ge=0, description="with region voted: growth of each box, in superpixel widths")
     min_fraction: float = Field(0.05, ge=0, lt=1)
     fill_holes: bool = True
     fill_holes_before: bool = False
@@ -171,7 +173,8 @@ def superpixel_kwargs(s: SuperpixelSettings, scaling: Scaling, height: int, widt
     """Keyword arguments of :func:`stages.superpixels.slic_superpixels` and :func:`superpixel_mask`."""
     f = scaling.factor(height, width)
     slic_kw = dict(n_segments=s.n_segments, compactness=s.compactness, sigma=s.sigma * f, max_num_iter=s.max_num_iter,
-                   scale=s.scale)
+                   scale=min(s.scale, 1.0 if s.max_side is None else s.max_side / max(height, width)),
+                   margin=s.region_margin)
     mask_kw = dict(
         min_fraction=s.min_fraction,
         fill_holes=s.fill_holes,

@@ -224,18 +224,17 @@ def iter_ofs(clip: Clip, step: int, max_frames: int | None = None, resize=None) 
     target = None
     first_shape = None
     count = 0
-    for index, name, bgr, where in _iter_source(clip, step):
-        if bgr is None:
+    for index, name, rgb, where in _iter_source(clip, step):
+        if rgb is None:
             raise ClipError(f"{where}: not a readable image")
         if first_shape is None:
-            first_shape = bgr.shape[:2]
+            first_shape = rgb.shape[:2]
             target = _resize_to(first_shape, resize)
-        elif bgr.shape[:2] != first_shape:
+        elif rgb.shape[:2] != first_shape:
             raise ClipError(
-                f"{where}: frame is {bgr.shape[1]}x{bgr.shape[0]}, the clip's first is "
+                f"{where}: frame is {rgb.shape[1]}x{rgb.shape[0]}, the clip's first is "
                 f"{first_shape[1]}x{first_shape[0]}; a clip needs one resolution"
             )
-        rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
         if target is not None and target != (rgb.shape[1], rgb.shape[0]):
             rgb = cv2.resize(rgb, target, interpolation=cv2.INTER_AREA)
         yield Frame(index, name, rgb)
@@ -245,12 +244,14 @@ def iter_ofs(clip: Clip, step: int, max_frames: int | None = None, resize=None) 
 
 
 def _iter_source(clip: Clip, step: int):
+    """(source index, name, RGB frame or None where unreadable, where) of every kept frame."""
     if clip.kind == "images":
         files = image_files(clip.path)
         stop = len(files) if clip.stop is None else min(clip.stop, len(files))
         for i in range(clip.start, stop, step):
             f = files[i]
-            yield i, safe_name(f.stem), cv2.imread(str(f), cv2.IMREAD_COLOR), f
+            # decoded straight to RGB: the same pixels as BGR and a conversion, without the conversion
+            yield i, safe_name(f.stem), cv2.imread(str(f), cv2.IMREAD_COLOR_RGB), f
         return
     cap = cv2.VideoCapture(str(clip.path))
     try:
@@ -270,7 +271,7 @@ def _iter_source(clip: Clip, step: int):
             if keep:
                 ok, bgr = cap.read()
                 if ok:
-                    yield i, f"frame_{i:06d}", bgr, f"{clip.path} frame {i}"
+                    yield i, f"frame_{i:06d}", cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), f"{clip.path} frame {i}"
             else:
                 ok = cap.grab()
             if not ok:

@@ -33,6 +33,12 @@ def compressor():
     return BloscCodec(cname="lz4", clevel=5, shuffle="shuffle")
 
 
+# Decoded camera frames do not compress: lz4 saves 5 % of a 1080p OFS and doubles the time to
+# write it (7.7 against 3.2 ms a frame) and to read it; the OFS is stored raw. The per-query
+# masks and labels compress many times over and keep lz4.
+OFS_COMPRESSORS = None
+
+
 def store_path(run_dir: Path) -> Path:
     return Path(run_dir) / STORE_NAME
 
@@ -64,7 +70,7 @@ def create_clip(run_dir: Path, clip: str, n_ofs: int, height: int, width: int, n
         shape=(n_ofs, height, width, 3),
         chunks=(1, height, width, 3),
         dtype="uint8",
-        compressors=compressor(),
+        compressors=OFS_COMPRESSORS,
         fill_value=0,
     )
     for name, dtype in QUERY_ARRAYS.items():

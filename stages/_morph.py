@@ -37,3 +37,18 @@ def fill_holes(mask: np.ndarray) -> np.ndarray:
     flood_mask = np.zeros((h + 4, w + 4), np.uint8)
     cv2.floodFill(padded, flood_mask, (0, 0), 2, flags=4)
     return padded[1:-1, 1:-1] != 2
+
+
+def bounding_slices(mask: np.ndarray, pad: int) -> tuple[slice, slice] | None:
+    """Slices of the mask's bounding box grown by ``pad`` pixels (clipped to the frame); None if empty.
+
+    Steps whose reach is bounded (a dilation, a component's extent) give the same answer on
+    this window as on the frame, and a dynamic mask covers a small part of a frame.
+    """
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(mask[rows[0]:rows[-1] + 1].any(axis=0))
+    h, w = mask.shape
+    return (slice(max(0, rows[0] - pad), min(h, rows[-1] + 1 + pad)),
+            slice(max(0, cols[0] - pad), min(w, cols[-1] + 1 + pad)))

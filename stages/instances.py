@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ._morph import check_mask
+from ._morph import bounding_slices, check_mask
 
 __all__ = ["label_instances"]
 
@@ -37,9 +37,14 @@ def label_instances(mask: np.ndarray, min_area: int = 20, *, connectivity: int =
         raise ValueError(f"`connectivity` must be 4 or 8, got {connectivity}")
     if min_area < 0:
         raise ValueError(f"`min_area` must be >= 0, got {min_area}")
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8), connectivity=connectivity)
+    out = np.zeros(mask.shape, np.int32)
+    window = bounding_slices(mask, 1)  # components lie inside the mask's box; raster order is kept
+    if window is None:
+        return out
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask[window].view(np.uint8), connectivity=connectivity)
     keep = stats[:, cv2.CC_STAT_AREA] >= min_area
     keep[0] = False
     new_ids = np.zeros(n, np.int32)
     new_ids[keep] = np.arange(1, int(keep.sum()) + 1, dtype=np.int32)
-    return new_ids[labels]
+    out[window] = new_ids[labels]
+    return out

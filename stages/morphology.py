@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ._morph import KernelShape, check_mask, structuring_element
+from ._morph import KernelShape, bounding_slices, check_mask, structuring_element
 from ._morph import fill_holes as _fill_holes
 
 __all__ = ["morphological_filter"]
@@ -63,7 +63,18 @@ def morphological_filter(
     if iterations < 1:
         raise ValueError(f"`iterations` must be >= 1, got {iterations}")
     kernel = structuring_element(kernel_size, kernel_shape)
-    src = mask.view(np.uint8)
+    # Work on the mask's bounding box with room for the dilation and the erosion after it:
+    # beyond that reach both are zero, so the answer is the frame's, at a fraction of the cost.
+    reach = iterations * (kernel_size // 2)
+    window = bounding_slices(mask, 2 * reach + 2)
+    out = np.zeros_like(mask)
+    if window is None:
+        return out
+    out[window] = _filter(mask[window].view(np.uint8), kernel, iterations, min_pixels, fill_holes, min_bbox_area)
+    return out
+
+
+def _filter(src, kernel, iterations, min_pixels, fill_holes, min_bbox_area) -> np.ndarray:
     dilated = cv2.dilate(src, kernel, iterations=iterations)
     if fill_holes:
         dilated = _fill_holes(dilated.view(bool)).view(np.uint8)

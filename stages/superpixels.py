@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 from skimage.segmentation import slic
 
-from ._morph import KernelShape, check_mask, structuring_element
+from ._morph import KernelShape, bounding_slices, check_mask, structuring_element
 from ._morph import fill_holes as _fill_holes
 
 __all__ = ["slic_superpixels", "superpixel_mask"]
@@ -21,7 +21,7 @@ def slic_superpixels(
     max_num_iter: int = 10,
     scale: float = 1.0,
     region: np.ndarray | None = None,
-    margin: int | None = None,
+    margin: float = 2.0,
 ) -> np.ndarray:
     """SLIC superpixels of a query frame, optionally faster at a reduced scale or on a region only.
 
@@ -47,8 +47,8 @@ def slic_superpixels(
         superpixels keep their size. Pixels outside every box get label 0. A superpixel
         with no pixel of the region could never be dynamic, so the superpixel rule
         needs nothing else.
-    margin : int, optional
-        Growth of each box in pixels; default two superpixel widths.
+    margin : float
+        Growth of each box, in superpixel widths (``sqrt(H * W / n_segments)``).
 
     Returns
     -------
@@ -76,7 +76,9 @@ def slic_superpixels(
     if region.shape != (h, w):
         raise ValueError(f"region {region.shape} and frame {frame.shape[:2]} differ in shape")
     side = np.sqrt(h * w / n_segments)
-    margin = int(round(2 * side)) if margin is None else margin
+    if margin < 0:
+        raise ValueError(f"`margin` must be >= 0, got {margin}")
+    margin = int(round(margin * side))
     labels = np.zeros((h, w), np.int32)
     offset = 0
     for y0, y1, x0, x1 in _boxes(region, margin):
@@ -103,7 +105,12 @@ def _slic(frame, n_segments, compactness, sigma, max_num_iter, scale) -> np.ndar
 def _boxes(region: np.ndarray, margin: int) -> list[tuple[int, int, int, int]]:
     """Bounding boxes (y0, y1, x0, x1) of the region's components, grown and merged until disjoint."""
     h, w = region.shape
-    n, _, stats, _ = cv2.connectedComponentsWithStats(region.view(np.uint8), connectivity=8)
+    window = bounding_slices(region, 0)
+    if window is None:
+        return []
+    n, _, stats, _ = cv2.connectedComponentsWithStats(region[window].view(np.uint8), connectivity=8)
+    stats[:, 0] += window[1].start
+    stats[:, 1] += window[0].start
     boxes = []
     for x, y, bw, bh, _ in stats[1:]:
         boxes.append([max(0, y - margin), min(h, y + bh + margin), max(0, x - margin), min(w, x + bw + margin)])
@@ -178,9 +185,8 @@ def superpixel_mask(
         raise ValueError(f"`min_fraction` must be in [0, 1), got {min_fraction}")
     if fill_holes_before:
         mask = _fill_holes(mask)
-    flat = labels.ravel()
-    total = np.bincount(flat)
-    dynamic = np.bincount(flat, weights=mask.ravel(), minlength=total.size)
+    total = np.bincount(labels.ravel())
+    dynamic = np.bincount(labels[mask], minlength=total.size)  # the mask is sparse: count its pixels only
     with np.errstate(divide="ignore", invalid="ignore"):
         is_dynamic = dynamic > min_fraction * total
     is_dynamic &= total > 0

@@ -115,3 +115,44 @@ def test_instances_connectivity():
     assert label_instances(mask, 0, connectivity=4).max() == 4
     with pytest.raises(ValueError, match="connectivity"):
         label_instances(mask, connectivity=6)
+
+
+def _blobs(seed: int, shape=(120, 160)) -> np.ndarray:
+    """Random discs and rings, some touching the frame's edges, some with holes."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    img = np.zeros(shape, np.uint8)
+    for _ in range(rng.integers(1, 7)):
+        c = (int(rng.integers(-5, shape[1] + 5)), int(rng.integers(-5, shape[0] + 5)))
+        cv2.circle(img, c, int(rng.integers(2, 25)), 1, int(rng.choice([-1, 2, 3])))
+    return img.astype(bool)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_morphology_and_instances_on_the_mask_window_equal_the_whole_frame(seed):
+    """Both steps work on the mask's bounding box for speed; the answer must be the frame's."""
+    import cv2
+
+    from stages._morph import structuring_element
+    from stages.morphology import _filter
+
+    mask = _blobs(seed)
+    for kw in ({}, {"kernel_size": 7, "kernel_shape": "ellipse", "iterations": 3, "min_pixels": 30,
+                    "fill_holes": True, "min_bbox_area": 200}):
+        full = _filter(mask.view(np.uint8), structuring_element(kw.get("kernel_size", 5), kw.get("kernel_shape", "rect")),
+                       kw.get("iterations", 1), kw.get("min_pixels", 100), kw.get("fill_holes", False),
+                       kw.get("min_bbox_area", 0))
+        np.testing.assert_array_equal(morphological_filter(mask, **kw), full)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8), connectivity=8)
+    keep = stats[:, cv2.CC_STAT_AREA] >= 20
+    keep[0] = False
+    ids = np.zeros(n, np.int32)
+    ids[keep] = np.arange(1, keep.sum() + 1)
+    np.testing.assert_array_equal(label_instances(mask, 20), ids[labels])
+
+
+def test_morphology_and_instances_of_an_empty_mask():
+    empty = np.zeros((30, 40), bool)
+    assert not morphological_filter(empty).any()
+    assert label_instances(empty).max() == 0 and label_instances(empty).dtype == np.int32
