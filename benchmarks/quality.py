@@ -34,10 +34,16 @@ VARIANTS: dict[str, dict] = {
     "default: superpixels 50 %": {"preset": "default", "superpixels": {"enabled": True, "n_segments": 1000,
                                                                         "min_fraction": 0.5}},
     "default: no stabilisation": {"preset": "default", "ofs": {"stabilize": False}},
-    "default: noise_k 2.5": {"preset": "default", "threshold": {"noise_k": 2.5}},
-    "default: noise_k 4": {"preset": "default", "threshold": {"noise_k": 4.0}},
+    "default: noise_k 3": {"preset": "default", "threshold": {"noise_k": 3.0}},
+    "default: noise_k 5": {"preset": "default", "threshold": {"noise_k": 5.0}},
+    "default: plain MAD": {"preset": "default", "threshold": {"noise_clip": 0.0}},
+    "default: plain MAD, noise_k 3 (the first default)": {"preset": "default", "threshold": {"noise_clip": 0.0,
+                                                                                           "noise_k": 3.0}},
     "paper: colour": {"preset": "paper", "difference": {"intensity": "colour"}},
-    "paper: fast superpixels": {"preset": "paper", "superpixels": {"scale": 0.5, "region": "voted"}},
+    # speed.py's fast setting is max_side 640, which leaves 320x240 frames as they are: here the
+    # same third of the size as at 1080p, a harsher test
+    "paper: fast superpixels (SLIC at 1/3 size, around the voted mask)": {
+        "preset": "paper", "superpixels": {"scale": 1 / 3, "region": "voted"}},
     "paper: SLIC at half scale": {"preset": "paper", "superpixels": {"scale": 0.5}},
     "paper: SLIC around the voted mask": {"preset": "paper", "superpixels": {"region": "voted"}},
     "default: no shadow suppression": {"preset": "default", "shadows": {"enabled": False}},

@@ -83,7 +83,8 @@ def plan_clip(clip: Clip, method: MethodSettings, fingerprint: dict, resize) -> 
     if needs_background(method):
         background = _plan("background", [ingest.key], {"noise_frames": method.ofs.noise_frames,
                                                         "intensity": method.difference.intensity,
-                                                        "shadows": method.shadows.enabled})
+                                                        "shadows": method.shadows.enabled,
+                                                        "noise_clip": method.threshold.noise_clip})
         plan.stages[("background", None)] = background
         vote_inputs = [background.key, ingest.key]
     for q in range(method.tfs.count):

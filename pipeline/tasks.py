@@ -195,13 +195,13 @@ def run_background(task: StageTask, upstream: StageResult) -> StageResult:
         method = task.settings
         colour = method.difference.intensity == "colour"
         if colour or method.shadows.enabled:  # the colour median is the shadows' background
-            noise, background = noise_level(sample, per_channel=True, return_median=True)
+            noise, background = noise_level(sample, per_channel=True, return_median=True, clip=method.threshold.noise_clip)
             store.write_clip_image(group, "background", background)
             if colour:
                 store.write_clip_image(group, "noise", noise)
         if not colour:
             grey = np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in sample])
-            store.write_clip_image(group, "noise_grey", noise_level(grey))
+            store.write_clip_image(group, "noise_grey", noise_level(grey, clip=method.threshold.noise_clip))
         return {"frames": int(pick.size)}
 
     return _guarded(task, upstream, body)

@@ -58,13 +58,25 @@ def binary_difference(adf: np.ndarray, k: float = 1.0) -> np.ndarray:
 
 
 def noise_level(
-    frames: np.ndarray, *, band_rows: int = 64, per_channel: bool = False, return_median: bool = False
+    frames: np.ndarray,
+    *,
+    band_rows: int = 64,
+    per_channel: bool = False,
+    return_median: bool = False,
+    clip: float = 0.0,
+    iterations: int = 3,
 ):
     """Per-pixel temporal noise of a static scene: 1.4826 x the median absolute deviation.
 
     The median over time is a robust background and the MAD a robust spread: a pixel that
     a moving object covers in a few frames keeps its background value, while a pixel on a
     swaying tree, flickering light or a shaking edge gets a high noise level.
+
+    The MAD alone still grows with traffic: where objects cover 30 % of the frames it is
+    1.6 times the noise, at 45 % 2.5 times, so busy lanes get thresholds that miss the
+    objects on them. With ``clip`` the deviations beyond ``clip`` x the current level are
+    left out and the MAD of the rest taken, ``iterations`` times (sigma clipping); a tree
+    keeps its wide, continuous spread, passing objects drop out.
 
     Parameters
     ----------
@@ -76,6 +88,10 @@ def noise_level(
         For colour frames, one level per channel instead of the largest.
     return_median : bool
         Also return the median over time, a robust background estimate.
+    clip : float
+        0 for the plain MAD; else the clipping multiple (3 is usual).
+    iterations : int
+        Clipping rounds.
 
     Returns
     -------
@@ -93,18 +109,85 @@ def noise_level(
         raise ValueError(f"frames must be an (N, H, W[, C]) uint8 array, got {frames.shape} {frames.dtype}")
     if frames.shape[0] < 3:
         raise ValueError(f"a noise level needs at least 3 frames, got {frames.shape[0]}")
-    h = frames.shape[1]
+    if clip < 0 or iterations < 1:
+        raise ValueError(f"need clip >= 0 and iterations >= 1, got {clip} and {iterations}")
     keep = per_channel and frames.ndim == 4
-    out = np.empty(frames.shape[1:] if keep else frames.shape[1:3], np.float32)
+    frames = np.ascontiguousarray(frames)
+    n = frames.shape[0]
+    network = _sorting_network(n)
+    lo, hi = (n - 1) // 2, n // 2
+    spread = np.empty(frames.shape[1:], np.float32)
     median = np.empty(frames.shape[1:], np.uint8)
-    for r in range(0, h, band_rows):
-        band = frames[:, r : r + band_rows].astype(np.float32)
-        med = np.median(band, axis=0)
-        mad = np.median(np.abs(band - med), axis=0)
-        out[r : r + band_rows] = mad.max(axis=-1) if mad.ndim == 3 and not keep else mad
-        median[r : r + band_rows] = np.round(med).astype(np.uint8)
-    out *= np.float32(1.4826)
-    return (out, median) if return_median else out
+    for r in range(0, frames.shape[1], band_rows):
+        band = [f[r : r + band_rows] for f in frames]
+        ordered = _sort(band, network)  # uint8 min/max: a few hundred fast passes, no float
+        if n % 2:  # an odd count: the median is one of the values, deviations fit uint8
+            scale, med_s, values = 1, ordered[lo], band
+        else:  # an even count: twice the values in int16 keep the half-level median exact
+            scale, med_s = 2, ordered[lo].astype(np.int16) + ordered[hi]
+            values = [2 * f.astype(np.int16) for f in band]
+        dev = _sort([cv2.absdiff(v, med_s) for v in values], network)
+        mad_s = (dev[lo].astype(np.float32) + dev[hi]) / 2
+        if clip:
+            mad_s = _clip_mad(np.stack(dev), mad_s, scale, clip, iterations)
+        spread[r : r + band_rows] = mad_s / scale
+        median[r : r + band_rows] = np.round(med_s / scale)
+    if spread.ndim == 3 and not keep:
+        spread = spread.max(axis=-1)
+    spread *= np.float32(1.4826)
+    return (spread, median) if return_median else spread
+
+
+def _sorting_network(n: int) -> list[tuple[int, int]]:
+    """Comparators (i, j), i < j, of Batcher's odd-even merge sort for ``n`` inputs.
+
+    Built for the next power of two; a comparator that reaches past ``n`` only ever meets
+    the padding (larger than any input) and is left out.
+    """
+    size = 1 << max(0, (n - 1).bit_length())
+    pairs = []
+    p = 1
+    while p < size:
+        k = p
+        while k >= 1:
+            for j in range(k % p, size - k, 2 * k):
+                for i in range(min(k, size - j - k)):
+                    if (i + j) // (2 * p) == (i + j + k) // (2 * p) and i + j + k < n:
+                        pairs.append((i + j, i + j + k))
+            k //= 2
+        p *= 2
+    return pairs
+
+
+def _sort(arrays: list[np.ndarray], network) -> list[np.ndarray]:
+    """Element-wise sort of equally shaped arrays: ``out[k]`` holds each element's k-th smallest value."""
+    out = list(arrays)
+    for i, j in network:
+        out[i], out[j] = cv2.min(out[i], out[j]), cv2.max(out[i], out[j])
+    return out
+
+
+def _clip_mad(dev: np.ndarray, mad: np.ndarray, scale: int, clip: float, iterations: int) -> np.ndarray:
+    """The MAD of the deviations within ``clip`` x 1.4826 x the previous MAD, ``iterations`` times.
+
+    ``dev`` holds the deviations times ``scale``, sorted along axis 0, so the deviations kept
+    are a prefix of it; ``mad`` and the result are at that scale too. At least half a level
+    is allowed, so that a pixel whose frames are all equal still leaves its outliers out.
+    """
+    n = dev.shape[0]
+    flat = dev.reshape(n, -1)
+    column = np.arange(flat.shape[1])
+    for _ in range(iterations):
+        limit = np.float32(clip * 1.4826 * scale) * np.maximum(mad / scale, np.float32(0.5))
+        # integer deviations within a real limit are those within its floor: compare in their dtype
+        limit = np.minimum(np.floor(limit), np.iinfo(dev.dtype).max).astype(dev.dtype)
+        inside = np.zeros(limit.shape, np.int16)
+        for d in dev:  # frame by frame: many times faster than a comparison of the whole stack
+            inside += d <= limit
+        inside = np.maximum(inside, 1).ravel()
+        lo, hi = flat[(inside - 1) // 2, column], flat[inside // 2, column]
+        mad = ((lo.astype(np.float32) + hi) / 2).reshape(limit.shape)
+    return mad
 
 
 def noise_threshold(noise: np.ndarray, k: float = 3.0, min_level: float = 12.0) -> np.ndarray:

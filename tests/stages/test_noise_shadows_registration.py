@@ -26,6 +26,35 @@ def test_noise_level_flags_a_flickering_pixel_and_keeps_channels(rng):
         noise_level(frames[:2])
 
 
+@pytest.mark.parametrize("n", [3, 4, 9, 24, 25])
+def test_noise_level_equals_numpys_median_and_mad(rng, n):
+    """The sorting network in integers gives numpy's float median and MAD exactly, odd or even n."""
+    frames = rng.integers(0, 256, (n, 30, 20, 3)).astype(np.uint8)
+    frames[:, :5] = frames[:1, :5]  # still pixels: MAD 0
+    ref = frames.astype(np.float64)
+    med = np.median(ref, axis=0)
+    mad = np.median(np.abs(ref - med), axis=0)
+    sigma, median = noise_level(frames, per_channel=True, return_median=True, band_rows=7)
+    np.testing.assert_allclose(sigma, 1.4826 * mad, rtol=1e-6)
+    np.testing.assert_array_equal(median, np.round(med))
+    np.testing.assert_allclose(noise_level(frames, band_rows=7), 1.4826 * mad.max(axis=2), rtol=1e-6)
+
+
+def test_clipped_noise_level_ignores_traffic_and_keeps_a_swaying_tree(rng):
+    road = np.clip(100 + rng.normal(0, 4, (25, 40, 40)), 0, 255)
+    traffic = rng.random((25, 40, 40)) < 0.35  # cars cover a pixel in 35 % of the frames
+    road[traffic] = rng.uniform(0, 255, traffic.sum())
+    tree = np.clip(100 + rng.normal(0, 25, (25, 40, 40)), 0, 255)
+    frames = np.concatenate([road, tree], axis=2).astype(np.uint8)
+    plain = noise_level(frames)
+    clipped = noise_level(frames, clip=3.0)
+    assert np.median(plain[:, :40]) > 6.5  # the MAD grows with the traffic
+    assert 3.0 < np.median(clipped[:, :40]) < 5.0  # clipped: about the sensor noise, 4
+    assert np.median(clipped[:, 40:]) > 0.9 * np.median(plain[:, 40:]) > 18  # the tree keeps its spread
+    with pytest.raises(ValueError, match="clip"):
+        noise_level(frames, clip=-1.0)
+
+
 def test_adaptive_threshold_per_pixel_and_channel():
     adf = np.array([[20, 20, 5]], np.uint8)
     noise = np.array([[2.0, 10.0, 0.0]], np.float32)
