@@ -14,9 +14,10 @@ import cv2
 import numpy as np
 
 from stages.difference import absolute_difference, intensity
+from stages._morph import bounding_slices
 from stages.instances import label_instances
 from stages.morphology import morphological_filter
-from stages.registration import apply_motion, estimate_motion, motion_size
+from stages.registration import Registration, apply_motion, motion_size
 from stages.sampling import ofs_step, sample_tfs
 from stages.shadows import shadow_mask
 from stages.superpixels import slic_superpixels, superpixel_mask
@@ -117,8 +118,8 @@ def run_ingest(task: StageTask, fingerprint: dict, resize) -> StageResult:
             if method.ofs.stabilize:
                 grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
                 if reference is None:
-                    reference = grey
-                m = estimate_motion(reference, grey)
+                    reference = Registration(grey)  # the first frame: its features are found once
+                m = reference.motion(grey)
                 if motion_size(m, *grey.shape) >= MIN_SHIFT:
                     rgb = apply_motion(rgb, m)
                     shifts.append([round(float(v), 4) for v in m.ravel()])
@@ -231,6 +232,17 @@ class _QueryVote:
         self.n += 1
 
 
+def _suppress_shadows(voted: np.ndarray, query: np.ndarray, background: np.ndarray, kwargs: dict) -> None:
+    """Clear the shadow pixels of a voted mask, in place.
+
+    Only the voted pixels can change, so the test runs on their bounding box grown by half the
+    texture window: every voted pixel sees the same neighbourhood as on the whole frame.
+    """
+    window = bounding_slices(voted, kwargs["window"] // 2 + 1)
+    if window is not None:
+        voted[window] &= ~shadow_mask(query[window], background[window], **kwargs)
+
+
 def run_votes(tasks_: list[StageTask], upstream: StageResult) -> list[StageResult]:
     """ADF -> BDF -> vote for every query frame of a clip that needs it, in one pass over the OFS.
 
@@ -268,8 +280,8 @@ def run_votes(tasks_: list[StageTask], upstream: StageResult) -> list[StageResul
             for t, v in zip(todo, votes):
                 voted = voted_mask(v.count, v.n, method.voting.tau_c)
                 if method.shadows.enabled:
-                    voted &= ~shadow_mask(v.query, background,
-                                          **shadow_kwargs(method.shadows, method.scaling, *v.query.shape[:2]))
+                    _suppress_shadows(voted, v.query, background, shadow_kwargs(method.shadows, method.scaling,
+                                                                               *v.query.shape[:2]))
                 records.forget_after(name, "vote", t.query)
                 store.write_query(group, "vote", t.query, v.count)
                 store.write_query(group, "voted", t.query, voted)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["estimate_motion", "apply_motion", "IDENTITY"]
+__all__ = ["estimate_motion", "Registration", "apply_motion", "IDENTITY"]
 
 IDENTITY = np.float32([[1, 0, 0], [0, 1, 0]])
 
@@ -46,28 +46,50 @@ def estimate_motion(
     """
     if reference.shape != frame.shape or reference.ndim != 2:
         raise ValueError(f"need two grey frames of one shape, got {reference.shape} and {frame.shape}")
-    h, w = reference.shape
-    scale = min(1.0, max_side / max(h, w))
-    size = (max(8, round(w * scale)), max(8, round(h * scale)))
-    a = cv2.resize(reference, size, interpolation=cv2.INTER_AREA) if scale < 1 else reference
-    b = cv2.resize(frame, size, interpolation=cv2.INTER_AREA) if scale < 1 else frame
-    orb = cv2.ORB_create(nfeatures=n_features, fastThreshold=7, edgeThreshold=15, patchSize=15)
-    ka, da = orb.detectAndCompute(a, None)
-    kb, db = orb.detectAndCompute(b, None)
-    if da is None or db is None or len(ka) < min_inliers or len(kb) < min_inliers:
-        return IDENTITY.copy()
-    matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(db, da)
-    if len(matches) < min_inliers:
-        return IDENTITY.copy()
-    src = np.float32([kb[m.queryIdx].pt for m in matches])
-    dst = np.float32([ka[m.trainIdx].pt for m in matches])
-    m, inliers = cv2.estimateAffinePartial2D(src, dst, method=cv2.RANSAC, ransacReprojThreshold=1.5,
-                                             maxIters=2000, confidence=0.995)
-    if m is None or inliers is None or int(inliers.sum()) < min_inliers:
-        return IDENTITY.copy()
-    m = m.astype(np.float32)
-    m[:, 2] /= scale
-    return m
+    return Registration(reference, max_side=max_side, n_features=n_features, min_inliers=min_inliers).motion(frame)
+
+
+class Registration:
+    """:func:`estimate_motion` against one reference, whose features are found once.
+
+    Parameters are those of :func:`estimate_motion`; ``motion(frame)`` gives the same
+    transform as ``estimate_motion(reference, frame)``.
+    """
+
+    def __init__(self, reference: np.ndarray, *, max_side: int = 640, n_features: int = 1500,
+                 min_inliers: int = 12):
+        if reference.ndim != 2:
+            raise ValueError(f"need a grey reference frame, got shape {reference.shape}")
+        h, w = reference.shape
+        self.shape, self.min_inliers = reference.shape, min_inliers
+        self.scale = min(1.0, max_side / max(h, w))
+        self.size = (max(8, round(w * self.scale)), max(8, round(h * self.scale)))
+        self.orb = cv2.ORB_create(nfeatures=n_features, fastThreshold=7, edgeThreshold=15, patchSize=15)
+        self.keypoints, self.descriptors = self.orb.detectAndCompute(self._small(reference), None)
+
+    def _small(self, frame: np.ndarray) -> np.ndarray:
+        return cv2.resize(frame, self.size, interpolation=cv2.INTER_AREA) if self.scale < 1 else frame
+
+    def motion(self, frame: np.ndarray) -> np.ndarray:
+        """The (2, 3) float32 affine that maps ``frame`` onto the reference, in full-size pixels."""
+        if frame.shape != self.shape:
+            raise ValueError(f"need a grey frame of the reference's shape {self.shape}, got {frame.shape}")
+        ka, da = self.keypoints, self.descriptors
+        kb, db = self.orb.detectAndCompute(self._small(frame), None)
+        if da is None or db is None or len(ka) < self.min_inliers or len(kb) < self.min_inliers:
+            return IDENTITY.copy()
+        matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(db, da)
+        if len(matches) < self.min_inliers:
+            return IDENTITY.copy()
+        src = np.float32([kb[m.queryIdx].pt for m in matches])
+        dst = np.float32([ka[m.trainIdx].pt for m in matches])
+        m, inliers = cv2.estimateAffinePartial2D(src, dst, method=cv2.RANSAC, ransacReprojThreshold=1.5,
+                                                 maxIters=2000, confidence=0.995)
+        if m is None or inliers is None or int(inliers.sum()) < self.min_inliers:
+            return IDENTITY.copy()
+        m = m.astype(np.float32)
+        m[:, 2] /= self.scale
+        return m
 
 
 def motion_size(m: np.ndarray, height: int, width: int) -> float:
