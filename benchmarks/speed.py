@@ -9,7 +9,8 @@ Rows, all in one run on this machine:
       scikit-image, one query frame after another, the `paper` preset's values;
   (b) the pipeline, 1 worker, the `paper` preset, exact and with the fast superpixel
       setting (SLIC on the frame shrunk to a longer side of 640, only around the voted mask);
-  (c) the same with 2 workers on 4 clips;
+  (c) the same with 2 workers on 4 clips; workers are processes (``--scheduler processes``),
+      and the same pair of runs with threads, the default scheduler, is shown too;
   peak resident memory of one worker for clips of 50 and 200 OFS frames;
   pixel F1 of (b) against (a), and on CDnet highway (``--cdnet``, by default ../shared's copy
   when it is there) the F1 against the ground truth of the exact and the fast setting.
@@ -95,12 +96,12 @@ def workflow(clips: list[Path], output: Path, extra: dict | None = None):
     return parse_workflow(data, "<speed>")
 
 
-def run_pipeline(clips, output, workers, extra=None) -> tuple[float, int]:
+def run_pipeline(clips, output, workers, extra=None, scheduler="processes") -> tuple[float, int]:
     """Seconds and query frames of one run from scratch (the old run directory is removed first)."""
     shutil.rmtree(output, ignore_errors=True)
     wf = workflow(clips, output, extra)
     t0 = time.perf_counter()
-    summary = run_workflow(wf, scheduler="threads", workers=workers)
+    summary = run_workflow(wf, scheduler=scheduler, workers=workers)
     seconds = time.perf_counter() - t0
     if summary.failed:
         raise SystemExit(f"pipeline failed: {[c.error for c in summary.failed]}")
@@ -177,10 +178,12 @@ def main(argv=None) -> int:
     clips = [ensure_clip(data / f"clip-{k}", args.frames, width, height, 100 + k) for k in range(args.clips_for_scaling)]
     long_clip = ensure_clip(data / "long", args.long_frames, width, height, 200)
     runs = args.work / "runs"
-    A, B_EXACT, B_FAST, C_FAST, B_DEFAULT = (
+    A, B_EXACT, B_FAST, C_FAST, B_THREAD, C_THREAD, B_DEFAULT = (
         "(a) reference, 1 process", "(b) pipeline, 1 worker, paper exact",
-        "(b) pipeline, 1 worker, paper + fast superpixels", "(c) pipeline, 2 workers, paper + fast superpixels",
-        "(b) pipeline, 1 worker, default preset")
+        "(b) pipeline, 1 worker process, paper + fast superpixels",
+        "(c) pipeline, 2 worker processes, paper + fast superpixels",
+        "(b) pipeline, 1 thread, paper + fast superpixels", "(c) pipeline, 2 threads, paper + fast superpixels",
+        "(b) pipeline, 1 worker process, default preset")
     best: dict[str, float] = {}
     notes: dict[str, str] = {}
 
@@ -191,7 +194,7 @@ def main(argv=None) -> int:
         print(f"  {name}: {spq:.3f} s per query frame {note}", file=sys.stderr, flush=True)
 
     method = workflow(clips[:1], runs / "x").method
-    sec, n = run_pipeline(clips[:1], runs / "b-exact", 1)  # one clip: the exact SLIC is slow
+    sec, n = run_pipeline(clips[:1], runs / "b-exact", 1, scheduler="threads")  # one clip: the exact SLIC is slow
     record(B_EXACT, sec, n)
     for _ in range(args.repeat):  # interleaved, so that a slow spell of the machine hits all three
         if not args.skip_reference:
@@ -202,6 +205,10 @@ def main(argv=None) -> int:
         record(B_FAST, sec, n, f"({len(clips)} clips)")
         sec, n = run_pipeline(clips, runs / "c-fast", 2, FAST)
         record(C_FAST, sec, n, f"({len(clips)} clips)")
+        sec, n = run_pipeline(clips, runs / "b-thread", 1, FAST, scheduler="threads")
+        record(B_THREAD, sec, n, f"({len(clips)} clips)")
+        sec, n = run_pipeline(clips, runs / "c-thread", 2, FAST, scheduler="threads")
+        record(C_THREAD, sec, n, f"({len(clips)} clips)")
     if not args.skip_reference:
         agree_exact = pixel_f1(ref, pipeline_masks(runs / "b-exact", "clip-0"))
         agree_fast = pixel_f1(ref, pipeline_masks(runs / "b-fast", "clip-0"))
@@ -224,7 +231,8 @@ def main(argv=None) -> int:
         a = best[A]
         print(f"- a/b, paper exact: {a / best[B_EXACT]:.1f}x; pixel F1 of (b) against (a): {agree_exact:.4f}")
         print(f"- a/b, fast superpixels: {a / best[B_FAST]:.1f}x; pixel F1 against (a): {agree_fast:.4f}")
-    print(f"- b/c (2 workers over 1, throughput): {best[B_FAST] / best[C_FAST]:.2f}x")
+    print(f"- b/c (2 workers over 1, throughput): {best[B_FAST] / best[C_FAST]:.2f}x with worker processes, "
+          f"{best[B_THREAD] / best[C_THREAD]:.2f}x with threads")
     print(f"- peak memory of a worker: {mem50:.0f} MB for {args.frames} OFS frames, {mem200:.0f} MB for "
           f"{args.long_frames} ({mem200 / mem50:.2f}x)")
     if cdnet:

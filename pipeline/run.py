@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import datetime as _dt
 import fnmatch
+import multiprocessing
+import os
 import time
 from collections import defaultdict
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -87,15 +91,42 @@ class _Progress(Callback):
         self.on_task(result)
 
 
-def _local_options(name: str, workers: int | None) -> dict:
+def _local_options(name: str, workers: int | None, pool=None) -> dict:
     """dask.compute options of a local scheduler."""
     options = {"num_workers": workers} if workers else {}
     if name == "processes":
         options["chunksize"] = 1  # dask batches 6 ready tasks to one process by default: serial for us
+        if pool is not None:
+            options["pool"] = pool
     return options
 
 
-def compute_values(jobs: list, scheduler: str | None, workers: int | None) -> list:
+@contextmanager
+def worker_pool(scheduler: str | None, workers: int | None):
+    """The worker processes of a run on the processes scheduler (None for any other scheduler).
+
+    One pool serves the whole run, the stage graph and the exports. Where the platform has
+    it, workers are forked from a server that imported the tasks' modules once (forkserver
+    with preloading), so that starting one costs milliseconds instead of the second or two
+    an interpreter needs to import OpenCV, scikit-image, zarr and Dask; a fork of the server,
+    not of this process, so no thread of this process (zarr's event loop) is copied.
+    """
+    if scheduler != "processes":
+        yield None
+        return
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload(["pipeline.tasks", "pipeline.run"])
+    else:
+        context = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(workers or os.cpu_count() or 1, mp_context=context)
+    try:
+        yield pool
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def compute_values(jobs: list, scheduler: str | None, workers: int | None, pool=None) -> list:
     """The values of a few independent delayed jobs, on the run's scheduler (checked by :func:`compute`)."""
     if not jobs:
         return []
@@ -105,10 +136,10 @@ def compute_values(jobs: list, scheduler: str | None, workers: int | None) -> li
         with Client(scheduler, timeout="10s") as client:
             return client.gather(client.compute(jobs))
     name = scheduler or "threads"
-    return list(dask.compute(*jobs, scheduler=name, **_local_options(name, workers)))
+    return list(dask.compute(*jobs, scheduler=name, **_local_options(name, workers, pool)))
 
 
-def compute(graph: list, scheduler: str | None, workers: int | None, on_task) -> None:
+def compute(graph: list, scheduler: str | None, workers: int | None, on_task, pool=None) -> None:
     """Run the graph on the threaded (default), processes, synchronous or a dask.distributed scheduler.
 
     Results reach ``on_task`` as they finish; an exception it raises stops the run.
@@ -134,7 +165,7 @@ def compute(graph: list, scheduler: str | None, workers: int | None, on_task) ->
     if name not in ("threads", "processes", "synchronous", "sync"):
         raise UserError(f"--scheduler {scheduler}: use threads, processes, synchronous or a tcp:// address")
     with _Progress(on_task):
-        dask.compute(*graph, scheduler=name, **_local_options(name, workers))
+        dask.compute(*graph, scheduler=name, **_local_options(name, workers, pool))
 
 
 def _evaluate_clip(run_dir: Path, clip) -> tuple[Counts | None, dict | None]:
@@ -232,17 +263,17 @@ def run_workflow(
             names = ", ".join(c.name for c in clips)
             raise UserError(f"--only {unknown[0]}: no clip of {workflow.source} has that name (clips: {names})")
     prepare_run_dir(run_dir)
-    with RunLock(run_dir):
+    with RunLock(run_dir), worker_pool(scheduler, workers) as pool:
         return _run_locked(workflow, run_dir, clips, summaries, prints, plans, t0, scheduler=scheduler,
-                           workers=workers, force=force, only=only, fail_fast=fail_fast, on_plan=on_plan,
-                           on_start=on_start, on_task=on_task)
+                           workers=workers, pool=pool, force=force, only=only, fail_fast=fail_fast,
+                           on_plan=on_plan, on_start=on_start, on_task=on_task)
 
 
 def _selected(name: str, only: list[str] | None) -> bool:
     return not only or any(fnmatch.fnmatchcase(name, o) for o in only)
 
 
-def _run_locked(workflow, run_dir, clips, summaries, prints, plans, t0, *, scheduler, workers, force, only,
+def _run_locked(workflow, run_dir, clips, summaries, prints, plans, t0, *, scheduler, workers, pool, force, only,
                 fail_fast, on_plan, on_start, on_task) -> RunSummary:
     method = workflow.method
     store.init_store(run_dir, {"dynlabel": __version__, "workflow": workflow.name})
@@ -267,7 +298,7 @@ def _run_locked(workflow, run_dir, clips, summaries, prints, plans, t0, *, sched
         on_start(len(graph))
     stopped = None
     try:
-        compute(graph, scheduler, workers, collect)
+        compute(graph, scheduler, workers, collect, pool)
     except FailFast as exc:
         stopped = exc.args[0]
     for plan in plans:  # clips left out by --only count as done when all their records match
@@ -293,7 +324,7 @@ def _run_locked(workflow, run_dir, clips, summaries, prints, plans, t0, *, sched
     export_settings = workflow.export.model_dump(mode="json")
     jobs = [delayed(finish_clip)(run_dir, by_name[name], export_settings, run_dir / "masks",
                                  dask_key_name=f"export-{name}") for name in ok]
-    finished = dict(zip(ok, compute_values(jobs, scheduler, workers)))
+    finished = dict(zip(ok, compute_values(jobs, scheduler, workers, pool)))
     pooled = Counts()
     any_gt = False
     for name, done in finished.items():
