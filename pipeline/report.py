@@ -123,8 +123,10 @@ def _clip_page(run_dir: Path, out: Path, clip: dict) -> tuple[str, dict]:
     img_dir = out / "img" / name
     sheet, steps_html = [], []
     coverage = []
+    motions = attrs.get("ofs_motion")
     for q, (i, frame) in enumerate(zip(attrs["tfs"], attrs["query_names"])):
-        query = ofs[i]
+        query = ofs[i]  # as shot: the instances are in its coordinates
+        steps = store.ofs_frame(group, i, motions)  # registered: the steps up to the mask are in its coordinates
         labels = group["instances"][q]
         coverage.append(float((labels > 0).mean()))
         _save(out / f"img/{name}/{frame}-instances-thumb.png", draw_instances(query, labels), thumb=True)
@@ -132,23 +134,24 @@ def _clip_page(run_dir: Path, out: Path, clip: dict) -> tuple[str, dict]:
                              href=f"#{frame}"))
         other = 0 if i != 0 else 1
         settings = attrs["settings"]
-        q_int = intensity(query, settings["difference"]["intensity"])
-        adf = absolute_difference(q_int, intensity(ofs[other], settings["difference"]["intensity"]))
+        q_int = intensity(steps, settings["difference"]["intensity"])
+        other_frame = store.ofs_frame(group, other, motions)
+        adf = absolute_difference(q_int, intensity(other_frame, settings["difference"]["intensity"]))
         t = settings["threshold"]
         if t["method"] == "noise":
             noise = group["noise" if q_int.ndim == 3 else "noise_grey"][:]
-            adf_c = absolute_difference(q_int, intensity(ofs[other], settings["difference"]["intensity"]),
+            adf_c = absolute_difference(q_int, intensity(other_frame, settings["difference"]["intensity"]),
                                         per_channel=True)
             bdf = adaptive_binary_difference(adf_c, noise, t["noise_k"], t["min_level"])
         else:
             bdf = binary_difference(adf, t["k"])
         sp = group["superpixels"][q]
-        boundaries = query.copy()
+        boundaries = steps.copy()
         if sp.max() > 0:
             boundaries[find_boundaries(sp, mode="inner")] = (255, 230, 0)
         n_bdf = ofs.shape[0] - 1
         images = {
-            "query": query,
+            "query": steps,
             "ADF": cv2.applyColorMap(adf, cv2.COLORMAP_VIRIDIS)[..., ::-1],
             "BDF": _mask_rgb(bdf),
             "vote count": _heat(group["vote"][q], n_bdf),

@@ -8,6 +8,8 @@ import numpy as np
 import zarr
 from zarr.codecs import BloscCodec
 
+from stages.registration import apply_motion
+
 STORE_NAME = "store.zarr"
 
 # name -> dtype of the per-query stacks (Q, H, W), one query per chunk
@@ -90,6 +92,23 @@ def write_clip_image(group: zarr.Group, name: str, noise: np.ndarray) -> None:
     arr = group.create_array(name, shape=noise.shape, chunks=noise.shape, dtype=noise.dtype,
                              compressors=compressor(), fill_value=0.0, overwrite=True)
     arr[:] = noise
+
+
+def frame_motion(group: zarr.Group, j: int, motions: list | None = None) -> np.ndarray | None:
+    """The (2, 3) affine that registers OFS frame ``j`` to the first frame, or None (no motion)."""
+    motions = group.attrs.get("ofs_motion") if motions is None else motions
+    m = motions[j] if motions else None
+    return None if m is None else np.float32(m).reshape(2, 3)
+
+
+def ofs_frame(group: zarr.Group, j: int, motions: list | None = None) -> np.ndarray:
+    """OFS frame ``j`` registered to the first frame (the stored frames are the source's own).
+
+    ``motions``, the clip's ``ofs_motion`` attribute, saves reading it for every frame.
+    """
+    frame = group["ofs"][j]
+    m = frame_motion(group, j, motions)
+    return frame if m is None else apply_motion(frame, m)
 
 
 def read_query(group: zarr.Group, name: str, q: int) -> np.ndarray:

@@ -17,7 +17,7 @@ from stages.difference import absolute_difference, intensity
 from stages._morph import bounding_slices
 from stages.instances import label_instances
 from stages.morphology import morphological_filter
-from stages.registration import Registration, apply_motion, motion_size
+from stages.registration import Registration, mask_to_frame, motion_size
 from stages.sampling import ofs_step, sample_tfs
 from stages.shadows import shadow_mask
 from stages.superpixels import slic_superpixels, superpixel_mask
@@ -120,11 +120,10 @@ def run_ingest(task: StageTask, fingerprint: dict, resize) -> StageResult:
                 if reference is None:
                     reference = Registration(grey)  # the first frame: its features are found once
                 m = reference.motion(grey)
-                if motion_size(m, *grey.shape) >= MIN_SHIFT:
-                    rgb = apply_motion(rgb, m)
-                    shifts.append([round(float(v), 4) for v in m.ravel()])
-                else:
-                    shifts.append(None)
+                # the frame is stored as it is and registered when read (store.ofs_frame), so that
+                # images and masks stay in the source frame's own coordinates
+                shifts.append([round(float(v), 4) for v in m.ravel()] if motion_size(m, *grey.shape) >= MIN_SHIFT
+                              else None)
             if group is None:
                 h, w = frame.rgb.shape[:2]
                 estimate = _ofs_estimate(task.clip, step, method.ofs.max_frames)
@@ -151,7 +150,7 @@ def run_ingest(task: StageTask, fingerprint: dict, resize) -> StageResult:
                 "source": task.clip.describe(),
                 "fingerprint": fingerprint,
                 "ofs_step": step,
-                "ofs_motion": shifts or None,  # per OFS frame the 2x3 affine applied, or null
+                "ofs_motion": shifts or None,  # per OFS frame the 2x3 affine onto the first frame, or null
                 "ofs_source_indices": indices,
                 "ofs_names": names,
                 "tfs": [int(i) for i in tfs],
@@ -178,8 +177,9 @@ def _ofs_estimate(clip: Clip, step: int, max_frames: int | None) -> int:
 
 
 def _query(group, q: int) -> tuple[int, np.ndarray]:
+    """OFS index and frame of query ``q``, registered to the first frame like the rest of the OFS."""
     i = group.attrs["tfs"][q]
-    return i, group["ofs"][i]
+    return i, store.ofs_frame(group, i)
 
 
 def run_background(task: StageTask, upstream: StageResult) -> StageResult:
@@ -192,7 +192,8 @@ def run_background(task: StageTask, upstream: StageResult) -> StageResult:
         pick = np.unique(np.linspace(0, n_ofs - 1, min(task.settings.ofs.noise_frames, n_ofs)).round().astype(int))
         if pick.size < 3:
             raise ClipError(f"clip {task.clip.name}: a noise level needs 3 OFS frames, the clip has {n_ofs}")
-        sample = np.stack([ofs[int(i)] for i in pick])
+        motions = group.attrs.get("ofs_motion")
+        sample = np.stack([store.ofs_frame(group, int(i), motions) for i in pick])
         method = task.settings
         colour = method.difference.intensity == "colour"
         if colour or method.shadows.enabled:  # the colour median is the shadows' background
@@ -271,8 +272,9 @@ def run_votes(tasks_: list[StageTask], upstream: StageResult) -> list[StageResul
             for t in todo:
                 qi, query = _query(group, t.query)
                 votes.append(_QueryVote(t.query, qi, query, method, noise))
+            motions = group.attrs.get("ofs_motion")
             for j in range(ofs.shape[0]):
-                other = intensity(ofs[j], method.difference.intensity)
+                other = intensity(store.ofs_frame(group, j, motions), method.difference.intensity)
                 for v in votes:
                     v.add(j, other)
             background = group["background"][:] if method.shadows.enabled else None
@@ -342,6 +344,9 @@ def run_instances(task: StageTask, upstream: StageResult) -> StageResult:
         s = task.settings  # (instances, scaling)
         group = store.clip_group(Path(task.run_dir), task.clip.name)
         mask = store.read_query(group, "mask", task.query)
+        m = store.frame_motion(group, group.attrs["tfs"][task.query])
+        if m is not None:  # found on the registered query: back onto the query frame as it was shot
+            mask = mask_to_frame(mask, m)
         labels = label_instances(mask, **instance_kwargs(s.instances, s.scaling, *mask.shape))
         store.write_query(group, "instances", task.query, labels)
         return {"instances": int(labels.max())}

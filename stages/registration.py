@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["estimate_motion", "Registration", "apply_motion", "IDENTITY"]
+__all__ = ["estimate_motion", "Registration", "apply_motion", "mask_to_frame", "IDENTITY"]
 
 IDENTITY = np.float32([[1, 0, 0], [0, 1, 0]])
 
@@ -103,3 +103,25 @@ def apply_motion(frame: np.ndarray, m: np.ndarray) -> np.ndarray:
     """``frame`` warped by the affine ``m``, borders filled by reflection."""
     return cv2.warpAffine(frame, m, (frame.shape[1], frame.shape[0]), flags=cv2.INTER_LINEAR,
                           borderMode=cv2.BORDER_REFLECT)
+
+
+def mask_to_frame(mask: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """A mask found on a frame warped by :func:`apply_motion` with ``m``, moved back onto the frame.
+
+    Parameters
+    ----------
+    mask : (H, W) bool ndarray
+        In the reference's coordinates.
+    m : (2, 3) ndarray
+        The frame's motion, from :func:`estimate_motion`.
+
+    Returns
+    -------
+    mask : (H, W) bool ndarray
+        In the frame's own coordinates (nearest neighbour; outside the reference, False).
+    """
+    h, w = mask.shape
+    moved = cv2.warpAffine(mask.view(np.uint8), np.asarray(m, np.float32), (w, h),
+                           flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT,
+                           borderValue=0)
+    return moved.view(bool)

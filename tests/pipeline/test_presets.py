@@ -27,7 +27,7 @@ def shaky_clip(tmp_path_factory):
 
 
 def test_default_beats_paper_with_shadows_and_camera_shake(shaky_clip, tmp_path):
-    # measured: paper F1 0.53 (precision 0.41), default 0.77 (precision 0.67, recall 0.90)
+    # measured: paper F1 0.53 (precision 0.41), default 0.84 (precision 0.73, recall 0.98)
     f1 = {}
     for preset in ("paper", "default"):
         path = write_workflow(tmp_path / preset, {"preset": preset, "output": "run", "ofs": {"every": 2},
@@ -35,3 +35,29 @@ def test_default_beats_paper_with_shadows_and_camera_shake(shaky_clip, tmp_path)
         summary = run_workflow(load_workflow(path))
         f1[preset] = summary.metrics["f1"]
     assert f1["default"] > f1["paper"] + 0.1, f1
+
+
+def test_registered_masks_lie_on_the_frames_as_shot(tmp_path):
+    """With a shaking camera the frames are registered for the differences, but the stored frames,
+    the exported images and the masks stay in each source frame's own coordinates."""
+    import cv2
+    import numpy as np
+    import zarr
+
+    folder = tmp_path / "shaky"
+    generate_clip(folder, frames=60, width=240, height=180, seed=11, shake=1.0)
+    f1 = {}
+    for stabilize in (True, False):
+        path = write_workflow(tmp_path / f"s{stabilize}", {"output": "run", "ofs": {"every": 2, "stabilize": stabilize},
+                                                           "clips": [{"path": str(folder)}]})
+        summary = run_workflow(load_workflow(path))
+        f1[stabilize] = summary.metrics["f1"]
+        if stabilize:
+            group = zarr.open_group(summary.run_dir / "store.zarr" / "clips" / "shaky", mode="r")
+            assert any(m is not None for m in group.attrs["ofs_motion"])  # the shake was found
+            name = group.attrs["ofs_names"][5]
+            source = cv2.cvtColor(cv2.imread(str(folder / "input" / f"{name}.png")), cv2.COLOR_BGR2RGB)
+            np.testing.assert_array_equal(group["ofs"][5], source)
+    # measured: registered 0.95, not registered 0.94; before masks were moved back onto the
+    # frames as shot, registration scored 0.89 (every mask off by the frame's shake)
+    assert f1[True] > 0.93 and f1[True] > f1[False], f1

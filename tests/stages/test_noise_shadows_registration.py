@@ -1,7 +1,8 @@
+import cv2
 import numpy as np
 import pytest
 
-from stages.registration import IDENTITY, apply_motion, estimate_motion, motion_size
+from stages.registration import IDENTITY, Registration, apply_motion, estimate_motion, mask_to_frame, motion_size
 from stages.shadows import shadow_mask
 from stages.threshold import adaptive_binary_difference, noise_level
 
@@ -101,3 +102,19 @@ def test_registration_recovers_the_camera_motion_despite_a_moving_object(rng):
     assert motion_size(IDENTITY, 240, 320) == 0
     flat = np.full((64, 64), 128, np.uint8)
     assert np.array_equal(estimate_motion(flat, flat), IDENTITY)  # nothing to match: no motion
+
+
+def test_a_mask_found_on_the_registered_frame_goes_back_onto_the_frame():
+    frame_mask = np.zeros((60, 80), bool)
+    frame_mask[20:30, 30:45] = True  # an object where the shaken frame shows it
+    m = np.float32([[1, 0, 3], [0, 1, -2]])  # the frame's motion onto the reference
+    registered = apply_motion(frame_mask.astype(np.uint8) * 255, m) > 127
+    assert registered[18:28, 33:48].all()  # moved by (3, -2) onto the reference
+    np.testing.assert_array_equal(mask_to_frame(registered, m), frame_mask)
+
+
+def test_registration_object_gives_estimate_motions_answer(rng):
+    ref = (rng.random((120, 160)) * 255).astype(np.uint8)
+    ref = cv2.GaussianBlur(ref, (5, 5), 1.0)
+    frame = apply_motion(ref, np.float32([[1, 0, -2.0], [0, 1, 1.0]]))
+    np.testing.assert_allclose(Registration(ref).motion(frame), estimate_motion(ref, frame))
