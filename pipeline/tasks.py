@@ -197,7 +197,8 @@ def run_background(task: StageTask, upstream: StageResult) -> StageResult:
         method = task.settings
         colour = method.difference.intensity == "colour"
         if colour or method.shadows.enabled:  # the colour median is the shadows' background
-            noise, background = noise_level(sample, per_channel=True, return_median=True, clip=method.threshold.noise_clip)
+            noise, background = noise_level(sample, per_channel=True, return_median=True,
+                                            clip=method.threshold.noise_clip)
             store.write_clip_image(group, "background", background)
             if colour:
                 store.write_clip_image(group, "noise", noise)
