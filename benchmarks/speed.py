@@ -15,8 +15,9 @@ Rows, all in one run on this machine:
   pixel F1 of (b) against (a), and on CDnet highway (``--cdnet``, by default ../shared's copy
   when it is there) the F1 against the ground truth of the exact and the fast setting.
 
-The machine is noisy: each of (a), (b) fast and (c) is timed ``--repeat`` times, interleaved,
-and the best time counts (as ``timeit`` does). Every timed run writes a fresh run directory.
+The machine is noisy: each of (a), (b) and (c) is timed ``--repeat`` times, interleaved, and the
+best time counts (as ``timeit`` does); the default preset's row once. Every timed run writes a
+fresh run directory.
 """
 
 from __future__ import annotations
@@ -167,7 +168,7 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=50)
     ap.add_argument("--long-frames", type=int, default=200)
     ap.add_argument("--clips-for-scaling", type=int, default=4)
-    ap.add_argument("--repeat", type=int, default=3, help="timings of (a), (b) fast and (c); the best counts")
+    ap.add_argument("--repeat", type=int, default=3, help="timings of (a), (b) and (c); the best counts")
     ap.add_argument("--cdnet", type=Path, default=CDNET if CDNET.is_dir() else None,
                     help="a CDnet-layout folder for the quality check of the fast setting")
     ap.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "dynlabel-speed")
@@ -194,9 +195,9 @@ def main(argv=None) -> int:
         print(f"  {name}: {spq:.3f} s per query frame {note}", file=sys.stderr, flush=True)
 
     method = workflow(clips[:1], runs / "x").method
-    sec, n = run_pipeline(clips[:1], runs / "b-exact", 1, scheduler="threads")  # one clip: the exact SLIC is slow
-    record(B_EXACT, sec, n)
-    for _ in range(args.repeat):  # interleaved, so that a slow spell of the machine hits all three
+    for _ in range(args.repeat):  # interleaved, so that a slow spell of the machine hits all of them
+        sec, n = run_pipeline(clips[:1], runs / "b-exact", 1, scheduler="threads")  # one clip: exact SLIC is slow
+        record(B_EXACT, sec, n)
         if not args.skip_reference:
             t0 = time.perf_counter()
             ref = reference_masks(clips[0], method)
@@ -222,7 +223,7 @@ def main(argv=None) -> int:
     cdnet = cdnet_f1(args.cdnet, runs) if args.cdnet else None
 
     print(f"\n{width}x{height}, {args.frames} OFS frames and 5 queries per clip, this machine "
-          f"({os.cpu_count()} cores), best of {args.repeat} for (a), (b) fast and (c)\n")
+          f"({os.cpu_count()} cores), best of {args.repeat} for (a), (b) and (c)\n")
     print("| run | s per query frame |\n|---|---:|")
     for name, spq in best.items():
         print(f"| {name} {notes[name]} | {spq:.3f} |")

@@ -14,9 +14,8 @@ import cv2
 import numpy as np
 
 from stages.difference import absolute_difference, intensity
-from stages._morph import bounding_slices
 from stages.instances import label_instances
-from stages.morphology import morphological_filter
+from stages.morphology import bounding_slices, morphological_filter
 from stages.registration import Registration, mask_to_frame, motion_size
 from stages.sampling import ofs_step, sample_tfs
 from stages.shadows import shadow_mask

@@ -8,7 +8,7 @@ import numpy as np
 from ._morph import KernelShape, bounding_slices, check_mask, structuring_element
 from ._morph import fill_holes as _fill_holes
 
-__all__ = ["morphological_filter"]
+__all__ = ["morphological_filter", "bounding_slices"]
 
 
 def morphological_filter(
