@@ -107,9 +107,9 @@ def worker_pool(scheduler: str | None, workers: int | None):
 
     One pool serves the whole run, the stage graph and the exports. Where the platform has
     it, workers are forked from a server that imported the tasks' modules once (forkserver
-    with preloading), so that starting one costs milliseconds instead of the second or two
-    an interpreter needs to import OpenCV, scikit-image, zarr and Dask; a fork of the server,
-    not of this process, so no thread of this process (zarr's event loop) is copied.
+    with preloading), so that a worker does not start an interpreter and import OpenCV,
+    scikit-image, zarr and Dask again; a fork of the server, not of this process, so no
+    thread of this process (zarr's event loop) is copied.
     """
     if scheduler != "processes":
         yield None

@@ -35,8 +35,8 @@ def compressor():
     return BloscCodec(cname="lz4", clevel=5, shuffle="shuffle")
 
 
-# Decoded camera frames do not compress: lz4 saves 5 % of a 1080p OFS and doubles the time to
-# write it (7.7 against 3.2 ms a frame) and to read it; the OFS is stored raw. The per-query
+# Decoded camera frames do not compress: lz4 keeps 0.99 of a 1080p frame's size and doubles the
+# time to write it (benchmarks/components.py); the OFS is stored raw. The per-query
 # masks and labels compress many times over and keep lz4.
 OFS_COMPRESSORS = None
 

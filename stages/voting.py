@@ -37,7 +37,7 @@ def vote_count(bdfs: Iterable[np.ndarray]) -> tuple[np.ndarray, int]:
             count = np.zeros(bdf.shape, np.uint16)
         elif bdf.shape != count.shape:
             raise ValueError(f"BDF {n} has shape {bdf.shape}, the first {count.shape}")
-        np.add(count, bdf.view(np.uint8), out=count)  # in place; 5x OpenCV's mixed-type add
+        np.add(count, bdf.view(np.uint8), out=count)  # in place; OpenCV's mixed-type add is 5x slower
         n += 1
     if count is None:
         raise ValueError("voting needs at least one BDF")

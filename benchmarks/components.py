@@ -1,0 +1,99 @@
+"""Timings behind single choices in the code, side by side in one run (the figures the comments cite).
+
+    python benchmarks/components.py            # 1920x1080, 25 frames for the noise level
+    python benchmarks/components.py --size 640x480
+
+Rows: one OFS frame written to and read from zarr raw and with Blosc-lz4 (and the space lz4
+saves on camera frames); the per-pixel median and MAD of ``stages.threshold.noise_level`` against
+numpy's ``np.median`` over float32; the vote's in-place uint16 += uint8 with numpy and OpenCV.
+Frames are the demo generator's (JPEG, so with a camera's noise and compression).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import zarr
+from zarr.codecs import BloscCodec
+
+from pipeline.demo import generate_clip
+from stages.threshold import noise_level
+
+
+def best(fn, repeat: int = 5) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--size", default="1920x1080")
+    ap.add_argument("--frames", type=int, default=25)
+    args = ap.parse_args(argv)
+    width, height = (int(v) for v in args.size.lower().split("x"))
+    cv2.setNumThreads(1)  # as inside the pipeline's tasks
+    zarr.config.set({"array.write_empty_chunks": True})
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        clip = Path(tmp) / "clip"
+        generate_clip(clip, frames=args.frames, width=width, height=height, seed=1, image_format="jpg")
+        frames = np.stack([cv2.imread(str(f), cv2.IMREAD_COLOR_RGB) for f in sorted((clip / "input").glob("*.jpg"))])
+        codecs = {"raw": None, "Blosc-lz4": BloscCodec(cname="lz4", clevel=5, shuffle="shuffle")}
+        arrays, times = {}, {name: [[], []] for name in codecs}
+        for name, codec in codecs.items():
+            group = zarr.open_group(Path(tmp) / f"{name}.zarr", mode="w")
+            arrays[name] = group.create_array("ofs", shape=frames.shape, chunks=(1, *frames.shape[1:]),
+                                              dtype="uint8", compressors=codec, fill_value=0)
+        for _ in range(3):  # interleaved, so that a slow spell of the machine hits both
+            for name, arr in arrays.items():
+                times[name][0].append(best(lambda: [arr.__setitem__(i, f) for i, f in enumerate(frames)], 1))
+                times[name][1].append(best(lambda: [arr[i] for i in range(len(frames))], 1))
+        for name in codecs:
+            write, read = (min(t) / len(frames) for t in times[name])
+            stored = sum(p.stat().st_size for p in (Path(tmp) / f"{name}.zarr" / "ofs" / "c").rglob("*") if p.is_file())
+            rows.append((f"OFS frame to zarr, {name}: write / read", f"{write * 1e3:.1f} / {read * 1e3:.1f} ms",
+                         f"{stored / frames.nbytes:.2f} of the raw size"))
+
+        def numpy_noise():
+            band = frames.astype(np.float32)
+            med = np.median(band, axis=0)
+            return np.median(np.abs(band - med), axis=0), med
+
+        ours = best(lambda: noise_level(frames, per_channel=True, return_median=True), 3)
+        plain = best(numpy_noise, 1)
+        mad, med = numpy_noise()
+        sigma, median = noise_level(frames, per_channel=True, return_median=True)
+        same = np.allclose(sigma, 1.4826 * mad, rtol=1e-6) and np.array_equal(median, np.round(med))
+        rows.append((f"median + MAD of {len(frames)} frames, np.median float32", f"{plain:.2f} s", ""))
+        rows.append(("the same, noise_level (uint8 sorting network)", f"{ours:.2f} s",
+                     f"{plain / ours:.0f}x; equal to numpy's: {same}"))
+        clipped = best(lambda: noise_level(frames, per_channel=True, return_median=True, clip=3.0), 3)
+        rows.append(("noise_level with clip=3 (3 rounds)", f"{clipped:.2f} s", ""))
+
+        grey = frames[:, :, :, 1]
+        count = np.zeros(grey.shape[1:], np.uint16)
+        bdf = grey[0] > grey[1]
+        t_np = best(lambda: np.add(count, bdf.view(np.uint8), out=count), 20)
+        t_cv = best(lambda: cv2.add(count, bdf.view(np.uint8), dst=count, dtype=cv2.CV_16U), 20)
+        rows.append(("vote count += BDF (uint16 += uint8), numpy / OpenCV",
+                     f"{t_np * 1e3:.2f} / {t_cv * 1e3:.2f} ms", f"OpenCV {t_cv / t_np:.1f}x slower"))
+
+    print(f"\n{width}x{height}, best of several timings, one core\n")
+    print("| what | time | note |\n|---|---:|---|")
+    for what, t, note in rows:
+        print(f"| {what} | {t} | {note} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
