@@ -5,7 +5,8 @@
 
 Rows: one OFS frame written to and read from zarr raw and with Blosc-lz4 (and the space lz4
 saves on camera frames); the per-pixel median and MAD of ``stages.threshold.noise_level`` against
-numpy's ``np.median`` over float32; the vote's in-place uint16 += uint8 with numpy and OpenCV.
+numpy's ``np.median`` over float32; vote counting with numpy, OpenCV and ``VoteCounter``; the
+colour BDF with noise limits on interleaved pixels and on planes.
 Frames are the demo generator's (JPEG, so with a camera's noise and compression).
 """
 
@@ -23,7 +24,9 @@ import zarr
 from zarr.codecs import BloscCodec
 
 from pipeline.demo import generate_clip
-from stages.threshold import noise_level
+from stages.difference import absolute_difference
+from stages.threshold import binary_difference, exceeds, exceeds_planes, noise_level, noise_threshold
+from stages.voting import VoteCounter
 
 
 def best(fn, repeat: int = 5) -> float:
@@ -80,13 +83,57 @@ def main(argv=None) -> int:
         clipped = best(lambda: noise_level(frames, per_channel=True, return_median=True, clip=3.0), 3)
         rows.append(("noise_level with clip=3 (3 rounds)", f"{clipped:.2f} s", ""))
 
-        grey = frames[:, :, :, 1]
-        count = np.zeros(grey.shape[1:], np.uint16)
-        bdf = grey[0] > grey[1]
-        t_np = best(lambda: np.add(count, bdf.view(np.uint8), out=count), 20)
-        t_cv = best(lambda: cv2.add(count, bdf.view(np.uint8), dst=count, dtype=cv2.CV_16U), 20)
-        rows.append(("vote count += BDF (uint16 += uint8), numpy / OpenCV",
-                     f"{t_np * 1e3:.2f} / {t_cv * 1e3:.2f} ms", f"OpenCV {t_cv / t_np:.1f}x slower"))
+        grey = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames]
+        bdfs = [binary_difference(cv2.absdiff(grey[0], g), 1.0) for g in grey[1:]]
+
+        def numpy_votes():
+            count = np.zeros(grey[0].shape, np.uint16)
+            for b in bdfs:
+                np.add(count, b.view(np.uint8), out=count)
+            return count
+
+        def opencv_votes():
+            count = np.zeros(grey[0].shape, np.uint16)
+            for b in bdfs:
+                cv2.add(count, b.view(np.uint8), dst=count, dtype=cv2.CV_16U)
+            return count
+
+        def counter_votes():
+            counter = VoteCounter(grey[0].shape)
+            for b in bdfs:
+                counter.add(b)
+            return counter.count
+
+        t_np, t_cv, t_counter = (best(f, 5) / len(bdfs) for f in (numpy_votes, opencv_votes, counter_votes))
+        same = np.array_equal(numpy_votes(), counter_votes())
+        rows.append(("vote count += BDF: numpy uint16 / OpenCV uint16 / VoteCounter (uint8 partial)",
+                     f"{t_np * 1e3:.2f} / {t_cv * 1e3:.2f} / {t_counter * 1e3:.2f} ms",
+                     f"VoteCounter {t_np / t_counter:.1f}x numpy; equal: {same}"))
+
+        limit = noise_threshold(noise_level(frames, per_channel=True), 4.0, 12.0)
+        query, others = frames[0], frames[1:]
+        limit_planes, query_planes = cv2.split(limit), cv2.split(query)
+
+        def pixel_bdfs():
+            return [exceeds(absolute_difference(query, o, per_channel=True), limit) for o in others]
+
+        def plane_bdfs():  # one split per OFS frame, shared by a clip's queries (5 here)
+            out = []
+            for o in others:
+                if len(out) % 5 == 0:
+                    planes = cv2.split(o)
+                out.append(exceeds_planes(query_planes, planes, limit_planes))
+            return out
+
+        def plane_bdfs_split_each():
+            return [exceeds_planes(query_planes, cv2.split(o), limit_planes) for o in others]
+
+        t_pixel, t_plane, t_split = (best(f, 5) / len(others) for f in (pixel_bdfs, plane_bdfs, plane_bdfs_split_each))
+        same = all(np.array_equal(a, b) for a, b in zip(pixel_bdfs(), plane_bdfs_split_each()))
+        rows.append(("colour BDF with noise limits: exceeds on (H, W, 3) / exceeds_planes "
+                     "(split once per frame, 5 queries) / (split every time)",
+                     f"{t_pixel * 1e3:.2f} / {t_plane * 1e3:.2f} / {t_split * 1e3:.2f} ms",
+                     f"{t_pixel / t_plane:.1f}x; equal: {same}"))
 
     print(f"\n{width}x{height}, best of several timings, one core\n")
     print("| what | time | note |\n|---|---:|---|")

@@ -20,8 +20,8 @@ from stages.registration import Registration, mask_to_frame, motion_size
 from stages.sampling import ofs_step, sample_tfs
 from stages.shadows import shadow_mask
 from stages.superpixels import slic_superpixels, superpixel_mask
-from stages.threshold import binary_difference, exceeds, noise_level, noise_threshold
-from stages.voting import voted_mask
+from stages.threshold import binary_difference, exceeds_planes, noise_level, noise_threshold
+from stages.voting import VoteCounter, voted_mask
 
 from . import store
 from .errors import ClipError
@@ -217,20 +217,32 @@ class _QueryVote:
         self.mode = method.difference.intensity
         self.image = intensity(query, self.mode)
         self.t = method.threshold
-        self.count = np.zeros(query.shape[:2], np.uint16)
-        self.n = 0
-        # with the noise threshold: one uint8 threshold per pixel (and channel), compared with OpenCV
-        self.limit = None if noise is None else noise_threshold(noise, self.t.noise_k, self.t.min_level)
+        self.counter = VoteCounter(query.shape[:2])
+        # with the noise threshold: one uint8 limit per pixel and channel, compared plane by plane
+        self.limits = None if noise is None else _planes(noise_threshold(noise, self.t.noise_k, self.t.min_level))
+        self.planes = None if noise is None else _planes(self.image)
 
-    def add(self, j: int, other_image: np.ndarray) -> None:
+    @property
+    def count(self) -> np.ndarray:
+        return self.counter.count
+
+    @property
+    def n(self) -> int:
+        return self.counter.n
+
+    def add(self, j: int, other_image: np.ndarray, other_planes: list[np.ndarray] | None) -> None:
+        """Vote with OFS frame ``j``: its :func:`intensity` image, and its planes for the noise threshold."""
         if j == self.ofs_index:
             return
-        if self.limit is None:
+        if self.limits is None:
             bdf = binary_difference(absolute_difference(self.image, other_image), self.t.k)
         else:
-            bdf = exceeds(absolute_difference(self.image, other_image, per_channel=True), self.limit)
-        self.count += bdf
-        self.n += 1
+            bdf = exceeds_planes(self.planes, other_planes, self.limits)
+        self.counter.add(bdf)
+
+
+def _planes(image: np.ndarray) -> list[np.ndarray]:
+    return list(cv2.split(image)) if image.ndim == 3 else [image]
 
 
 def _suppress_shadows(voted: np.ndarray, query: np.ndarray, background: np.ndarray, kwargs: dict) -> None:
@@ -275,17 +287,19 @@ def run_votes(tasks_: list[StageTask], upstream: StageResult) -> list[StageResul
             motions = group.attrs.get("ofs_motion")
             for j in range(ofs.shape[0]):
                 other = intensity(store.ofs_frame(group, j, motions), method.difference.intensity)
+                planes = _planes(other) if needs_noise else None  # split once for all the queries
                 for v in votes:
-                    v.add(j, other)
+                    v.add(j, other, planes)
             background = group["background"][:] if method.shadows.enabled else None
             seconds = (time.perf_counter() - t0) / len(votes)
             for t, v in zip(todo, votes):
-                voted = voted_mask(v.count, v.n, method.voting.tau_c)
+                count = v.count
+                voted = voted_mask(count, v.n, method.voting.tau_c)
                 if method.shadows.enabled:
                     _suppress_shadows(voted, v.query, background, shadow_kwargs(method.shadows, method.scaling,
                                                                                *v.query.shape[:2]))
                 records.forget_after(name, "vote", t.query)
-                store.write_query(group, "vote", t.query, v.count)
+                store.write_query(group, "vote", t.query, count)
                 store.write_query(group, "voted", t.query, voted)
                 records.write(name, "vote", t.key, t.query, seconds=round(seconds, 4), **(t.basis or {}), bdfs=v.n)
                 results[t.query] = StageResult(name, "vote", t.query, "done", seconds)

@@ -2,10 +2,20 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import cv2
 import numpy as np
 
-__all__ = ["bdf_threshold", "binary_difference"]
+__all__ = [
+    "bdf_threshold",
+    "binary_difference",
+    "noise_level",
+    "noise_threshold",
+    "exceeds",
+    "exceeds_planes",
+    "adaptive_binary_difference",
+]
 
 
 def bdf_threshold(adf: np.ndarray, k: float = 1.0) -> float:
@@ -226,16 +236,59 @@ def exceeds(adf: np.ndarray, limit: np.ndarray) -> np.ndarray:
     Returns
     -------
     bdf : (H, W) bool ndarray
+        Its bytes are 0 and 1, so that ``bdf.view(np.uint8)`` counts.
     """
     if adf.shape != limit.shape:
         raise ValueError(f"ADF {adf.shape} and limits {limit.shape} differ in shape")
-    above = cv2.compare(adf, limit, cv2.CMP_GT)
-    if above.ndim == 3:
-        out = above[..., 0]
-        for c in range(1, above.shape[2]):
-            out = out | above[..., c]
-        above = out
-    return above.view(bool)
+    if adf.dtype != np.uint8 or limit.dtype != np.uint8:
+        raise ValueError("the ADF and its limits must be uint8")
+    if adf.ndim == 3:
+        return _any_above(cv2.split(adf), cv2.split(limit))
+    return _any_above([adf], [limit])
+
+
+def exceeds_planes(
+    query: Sequence[np.ndarray], other: Sequence[np.ndarray], limit: Sequence[np.ndarray]
+) -> np.ndarray:
+    """BDF with per-pixel limits from image planes: the ADF, its test and "any channel" at once.
+
+    Equal to ``exceeds(absolute_difference(q, o, per_channel=True), limit)`` for the frames
+    whose channels are the planes (:func:`cv2.split`), and about twice as fast at 1080p:
+    every operation is a 2-D OpenCV pass, and a frame split once serves all the queries it
+    is compared with.
+
+    Parameters
+    ----------
+    query, other : sequence of (H, W) uint8 ndarray
+        The channels of the two images (one plane for grey).
+    limit : sequence of (H, W) uint8 ndarray
+        Per-channel limits, from :func:`noise_threshold`.
+
+    Returns
+    -------
+    bdf : (H, W) bool ndarray
+        1 where any channel's difference exceeds its limit; the bytes are 0 and 1.
+    """
+    if not len(query) == len(other) == len(limit):
+        raise ValueError(f"{len(query)} query, {len(other)} other and {len(limit)} limit planes: give as many of each")
+    for q, o in zip(query, other):
+        if q.shape != o.shape or q.dtype != np.uint8 or o.dtype != np.uint8:
+            raise ValueError("the query's and the other frame's planes must be uint8 arrays of one shape")
+    return _any_above([cv2.absdiff(q, o) for q, o in zip(query, other)], limit)
+
+
+def _any_above(adfs: Sequence[np.ndarray], limits: Sequence[np.ndarray]) -> np.ndarray:
+    """0/1 where any ADF plane exceeds its limit plane."""
+    if not adfs or len(adfs) != len(limits):
+        raise ValueError("the ADF and the limits need the same number of planes, at least one")
+    if any(a.shape != adfs[0].shape or a.shape != b.shape or b.dtype != np.uint8 for a, b in zip(adfs, limits)):
+        raise ValueError("ADF and limit planes must have one (H, W) shape, limits uint8")
+    # |q - o| - limit saturates at 0: positive exactly where the difference exceeds the limit
+    out = cv2.subtract(adfs[0], limits[0])
+    for adf, lim in zip(adfs[1:], limits[1:]):
+        cv2.max(out, cv2.subtract(adf, lim), dst=out)
+    cv2.min(out, 1, dst=out)
+    return out.view(bool)
 
 
 def adaptive_binary_difference(

@@ -1,9 +1,10 @@
+import cv2
 import numpy as np
 import pytest
 
 from stages.difference import absolute_difference, intensity
-from stages.threshold import bdf_threshold, binary_difference
-from stages.voting import vote_count, voted_mask
+from stages.threshold import bdf_threshold, binary_difference, exceeds, exceeds_planes
+from stages.voting import VoteCounter, vote_count, voted_mask
 
 
 def test_adf_is_absolute_difference_without_wraparound():
@@ -76,3 +77,39 @@ def test_vote_validation():
         voted_mask(np.zeros((2, 2), np.uint16), 3, 0.0)
     with pytest.raises(ValueError, match="tau_c"):
         voted_mask(np.zeros((2, 2), np.uint16), 3, 1.2)
+
+
+def test_vote_counter_equals_the_plain_sum_past_its_uint8_flush(rng):
+    # 300 BDFs: the uint8 partial count is flushed into the uint16 total once on the way
+    bdfs = [rng.random((7, 9)) < p for p in np.linspace(0.05, 0.95, 300)]
+    for b in bdfs:
+        b[0, 0] = True  # one pixel marked by every BDF reaches 300, past uint8
+    counter = VoteCounter((7, 9))
+    plain = np.zeros((7, 9), np.int64)
+    for k, b in enumerate(bdfs):
+        counter.add(b if k % 2 else b.view(np.uint8))  # bool and 0/1 uint8 alike
+        plain += b
+        if k in (0, 254, 255, 299):
+            assert np.array_equal(counter.count, plain) and counter.count.dtype == np.uint16
+    assert counter.n == 300 and counter.count.max() == 300
+    with pytest.raises(ValueError, match="shape"):
+        counter.add(np.zeros((7, 8), bool))
+    with pytest.raises(ValueError, match="bool or 0/1 uint8"):
+        counter.add(np.zeros((7, 9), np.int32))
+
+
+def test_noise_limit_bdfs_are_zero_one_and_equal_on_planes_and_pixels(rng):
+    query = rng.integers(0, 256, (12, 16, 3), dtype=np.uint8)
+    other = rng.integers(0, 256, (12, 16, 3), dtype=np.uint8)
+    limit = rng.integers(0, 256, (12, 16, 3), dtype=np.uint8)
+    adf = absolute_difference(query, other, per_channel=True)
+    expected = (adf > limit).any(axis=2)
+    pixels = exceeds(adf, limit)
+    planes = exceeds_planes(cv2.split(query), cv2.split(other), cv2.split(limit))
+    assert np.array_equal(pixels, expected) and np.array_equal(planes, expected)
+    for bdf in (pixels, planes, exceeds(adf[..., 0], limit[..., 0])):
+        assert set(np.unique(bdf.view(np.uint8))) <= {0, 1}  # counts when viewed as bytes
+    count, n = vote_count([pixels, planes])
+    assert n == 2 and np.array_equal(count, 2 * expected)
+    with pytest.raises(ValueError, match="as many of each"):
+        exceeds_planes(cv2.split(query), cv2.split(other)[:2], cv2.split(limit))
