@@ -14,7 +14,7 @@ from pathlib import Path
 from dask.base import tokenize
 
 # Bump a stage's version when its code changes its output.
-STAGE_VERSIONS = {"ingest": 4, "background": 2, "vote": 4, "superpixels": 3, "morphology": 1, "instances": 2}
+STAGE_VERSIONS = {"ingest": 5, "background": 2, "vote": 4, "superpixels": 3, "morphology": 1, "instances": 2}
 QUERY_STAGES = ("vote", "superpixels", "morphology", "instances")
 
 

@@ -23,7 +23,9 @@ class OFSSettings(_Strict):
     every: int | None = Field(6, ge=1, description="keep every n-th source frame")
     fps: float | None = Field(None, gt=0, description="or keep about this many frames per second")
     max_frames: int | None = Field(None, ge=2, description="stop after this many OFS frames")
-    stabilize: bool = Field(False, description="register every OFS frame to the first (translation)")
+    stabilize: bool = Field(False, description="register every OFS frame to the first (rotation, scale, translation)")
+    max_shift: float = Field(0.05, ge=0, le=1, description="largest camera motion registration searches, as a "
+                             "fraction of the frame's longer side; 0: any (slower, and can lock onto a large vehicle)")
     noise_frames: int = Field(25, ge=3, description="OFS frames, evenly spaced, behind the per-pixel noise level")
 
     @model_validator(mode="after")

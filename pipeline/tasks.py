@@ -117,7 +117,7 @@ def run_ingest(task: StageTask, fingerprint: dict, resize) -> StageResult:
             if method.ofs.stabilize:
                 grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
                 if reference is None:
-                    reference = Registration(grey)  # the first frame: its features are found once
+                    reference = Registration(grey, max_shift=method.ofs.max_shift)  # features found once
                 m = reference.motion(grey)
                 # the frame is stored as it is and registered when read (store.ofs_frame), so that
                 # images and masks stay in the source frame's own coordinates

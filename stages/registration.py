@@ -16,6 +16,8 @@ def estimate_motion(
     *,
     max_side: int = 640,
     n_features: int = 1500,
+    n_levels: int = 3,
+    max_shift: float = 0.05,
     min_inliers: int = 12,
 ) -> np.ndarray:
     """The similarity transform (rotation, scale, translation) that maps ``frame`` onto ``reference``.
@@ -23,6 +25,14 @@ def estimate_motion(
     ORB features are matched between the frames and the transform is fitted with RANSAC,
     so that moving objects, which do not follow the camera's motion, are left out as
     outliers; a global method such as phase correlation locks onto a large moving object.
+
+    A static camera moves little: a feature is matched only with the features of the other
+    frame within ``max_shift`` of its position (mutual nearest neighbours in Hamming
+    distance), which leaves out most wrong matches before RANSAC, and few pyramid levels
+    are searched (the scale does not change), whose keypoints have finer positions. A
+    larger motion is not searched: a frame whose features close by give too few inliers
+    gets the identity, rather than the motion of whatever large textured object matches
+    best (the all-pairs matching of ``max_shift=0`` can lock onto a passing vehicle).
 
     Parameters
     ----------
@@ -32,6 +42,11 @@ def estimate_motion(
         Features are found on frames downscaled to at most this longer side.
     n_features : int
         ORB features per frame.
+    n_levels : int
+        ORB pyramid levels (scale factor 1.2 between levels).
+    max_shift : float
+        Largest displacement of a feature searched, as a fraction of the frame's longer
+        side; 0 matches every feature with every other.
     min_inliers : int
         Fewer RANSAC inliers than this give the identity (no reliable estimate).
 
@@ -46,7 +61,8 @@ def estimate_motion(
     """
     if reference.shape != frame.shape or reference.ndim != 2:
         raise ValueError(f"need two grey frames of one shape, got {reference.shape} and {frame.shape}")
-    return Registration(reference, max_side=max_side, n_features=n_features, min_inliers=min_inliers).motion(frame)
+    return Registration(reference, max_side=max_side, n_features=n_features, n_levels=n_levels,
+                        max_shift=max_shift, min_inliers=min_inliers).motion(frame)
 
 
 class Registration:
@@ -57,15 +73,20 @@ class Registration:
     """
 
     def __init__(self, reference: np.ndarray, *, max_side: int = 640, n_features: int = 1500,
-                 min_inliers: int = 12):
+                 n_levels: int = 3, max_shift: float = 0.05, min_inliers: int = 12):
         if reference.ndim != 2:
             raise ValueError(f"need a grey reference frame, got shape {reference.shape}")
+        if n_levels < 1 or not 0 <= max_shift <= 1:
+            raise ValueError(f"need n_levels >= 1 and max_shift in [0, 1], got {n_levels} and {max_shift}")
         h, w = reference.shape
         self.shape, self.min_inliers = reference.shape, min_inliers
         self.scale = min(1.0, max_side / max(h, w))
         self.size = (max(8, round(w * self.scale)), max(8, round(h * self.scale)))
-        self.orb = cv2.ORB_create(nfeatures=n_features, fastThreshold=7, edgeThreshold=15, patchSize=15)
+        self.radius = max_shift * max(self.size)  # in pixels of the downscaled frames
+        self.orb = cv2.ORB_create(nfeatures=n_features, nlevels=n_levels, fastThreshold=7, edgeThreshold=15,
+                                  patchSize=15)
         self.keypoints, self.descriptors = self.orb.detectAndCompute(self._small(reference), None)
+        self.points = np.float32([k.pt for k in self.keypoints]).reshape(-1, 2)
 
     def _small(self, frame: np.ndarray) -> np.ndarray:
         return cv2.resize(frame, self.size, interpolation=cv2.INTER_AREA) if self.scale < 1 else frame
@@ -78,18 +99,75 @@ class Registration:
         kb, db = self.orb.detectAndCompute(self._small(frame), None)
         if da is None or db is None or len(ka) < self.min_inliers or len(kb) < self.min_inliers:
             return IDENTITY.copy()
-        matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(db, da)
-        if len(matches) < self.min_inliers:
+        points = np.float32([k.pt for k in kb]).reshape(-1, 2)
+        if self.radius > 0:
+            m = self._fit(points, *_mutual_matches(points, db, self.points, da, self.radius))
+        else:  # every pair, cross-checked
+            matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(db, da)
+            m = self._fit(points, np.int32([x.queryIdx for x in matches]), np.int32([x.trainIdx for x in matches]))
+        if m is None:
             return IDENTITY.copy()
-        src = np.float32([kb[m.queryIdx].pt for m in matches])
-        dst = np.float32([ka[m.trainIdx].pt for m in matches])
-        m, inliers = cv2.estimateAffinePartial2D(src, dst, method=cv2.RANSAC, ransacReprojThreshold=1.5,
-                                                 maxIters=2000, confidence=0.995)
-        if m is None or inliers is None or int(inliers.sum()) < self.min_inliers:
-            return IDENTITY.copy()
-        m = m.astype(np.float32)
         m[:, 2] /= self.scale
         return m
+
+    def _fit(self, points: np.ndarray, idx: np.ndarray, ref_idx: np.ndarray) -> np.ndarray | None:
+        """RANSAC similarity of the matched points (downscaled pixels), or None with too few inliers."""
+        if len(idx) < self.min_inliers:
+            return None
+        m, inliers = cv2.estimateAffinePartial2D(points[idx], self.points[ref_idx], method=cv2.RANSAC,
+                                                 ransacReprojThreshold=1.5, maxIters=2000, confidence=0.995)
+        if m is None or inliers is None or int(inliers.sum()) < self.min_inliers:
+            return None
+        return m.astype(np.float32)
+
+
+def _near_pairs(a: np.ndarray, b: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (into ``a``, into ``b``) of the points less than ``radius`` apart in x and in y.
+
+    Points of ``b`` are bucketed in square cells of side ``radius`` and sorted by cell
+    (column, then row), so that for each point of ``a`` the 3 cells of one neighbouring
+    column are one run of the sorted points: three searches per point in all.
+    """
+    rows = 1 << 20
+    cell_b = np.floor(b / radius).astype(np.int64)
+    order = np.argsort(cell_b[:, 0] * rows + cell_b[:, 1], kind="stable")
+    sorted_keys = (cell_b[:, 0] * rows + cell_b[:, 1])[order]
+    cell_a = np.floor(a / radius).astype(np.int64)
+    idx_a, idx_b = [], []
+    for dx in (-1, 0, 1):
+        column = (cell_a[:, 0] + dx) * rows + cell_a[:, 1]
+        lo = np.searchsorted(sorted_keys, column - 1, "left")
+        hi = np.searchsorted(sorted_keys, column + 1, "right")
+        counts = hi - lo
+        starts = np.repeat(lo - (np.cumsum(counts) - counts), counts)  # lo[i] - (pairs before point i)
+        idx_a.append(np.repeat(np.arange(len(a)), counts))
+        idx_b.append(order[starts + np.arange(counts.sum())])
+    ia, ib = np.concatenate(idx_a), np.concatenate(idx_b)
+    close = np.abs(a[ia, 0] - b[ib, 0]) < radius
+    close &= np.abs(a[ia, 1] - b[ib, 1]) < radius
+    return ia[close], ib[close]
+
+
+def _mutual_matches(points_a: np.ndarray, desc_a: np.ndarray, points_b: np.ndarray, desc_b: np.ndarray,
+                    radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (into a, into b) of the pairs within ``radius`` that are each other's nearest in Hamming distance.
+
+    Ties go to the lower index. Only the pairs close by are compared, so the cost grows with
+    their number rather than with the product of the feature counts.
+    """
+    ia, ib = _near_pairs(points_a, points_b, radius)
+    if ia.size == 0:
+        return ia.astype(np.int32), ib.astype(np.int32)
+    words = np.uint64 if desc_a.shape[1] % 8 == 0 else np.uint8  # ORB's 32 bytes: 4 words a descriptor
+    wa, wb = np.ascontiguousarray(desc_a).view(words), np.ascontiguousarray(desc_b).view(words)
+    distance = np.bitwise_count(np.bitwise_xor(wa[ia], wb[ib])).sum(axis=1, dtype=np.int64)
+    scale = max(len(points_a), len(points_b)) + 1
+    best_for_a = np.full(len(points_a), np.iinfo(np.int64).max)
+    np.minimum.at(best_for_a, ia, distance * scale + ib)
+    best_for_b = np.full(len(points_b), np.iinfo(np.int64).max)
+    np.minimum.at(best_for_b, ib, distance * scale + ia)
+    keep = (best_for_a[ia] == distance * scale + ib) & (best_for_b[ib] == distance * scale + ia)
+    return ia[keep].astype(np.int32), ib[keep].astype(np.int32)
 
 
 def motion_size(m: np.ndarray, height: int, width: int) -> float:

@@ -118,3 +118,33 @@ def test_registration_object_gives_estimate_motions_answer(rng):
     ref = cv2.GaussianBlur(ref, (5, 5), 1.0)
     frame = apply_motion(ref, np.float32([[1, 0, -2.0], [0, 1, 1.0]]))
     np.testing.assert_allclose(Registration(ref).motion(frame), estimate_motion(ref, frame))
+
+
+def test_mutual_matches_are_the_brute_force_mutual_nearest_neighbours_within_the_window(rng):
+    from stages.registration import _mutual_matches
+
+    for _ in range(30):
+        na, nb = (int(v) for v in rng.integers(0, 50, 2))
+        pa, pb = (rng.uniform(0, 100, (n, 2)).astype(np.float32) for n in (na, nb))
+        da, db = (rng.integers(0, 256, (n, 32), dtype=np.uint8) for n in (na, nb))
+        radius = float(rng.uniform(3, 40))
+        bits = np.unpackbits(da[:, None, :] ^ db[None, :, :], axis=2).sum(axis=2)  # Hamming, every pair
+        near = (np.abs(pa[:, None] - pb[None]) < radius).all(axis=2)
+        dist = np.where(near, bits, 10**6)
+        expected = {(i, int(dist[i].argmin())) for i in range(na) if nb and near[i].any()
+                    and int(dist[:, dist[i].argmin()].argmin()) == i}
+        got = set(zip(*(v.tolist() for v in _mutual_matches(pa, da, pb, db, radius))))
+        assert got == expected
+
+
+def test_registration_searches_only_within_max_shift(rng):
+    ref = cv2.cvtColor(textured(rng, 240, 320), cv2.COLOR_RGB2GRAY)
+    # the frames move by (6, -5) and (30, 0); their motion onto the reference is the opposite
+    near = apply_motion(ref, np.float32([[1, 0, 6.0], [0, 1, -5.0]]))  # within 5 % of 320 = 16 px
+    assert np.allclose(estimate_motion(ref, near)[:, 2], [-6.0, 5.0], atol=0.3)
+    far = apply_motion(ref, np.float32([[1, 0, 30.0], [0, 1, 0.0]]))  # beyond it: not searched
+    assert np.array_equal(estimate_motion(ref, far), IDENTITY)
+    assert np.allclose(estimate_motion(ref, far, max_shift=0.15)[:, 2], [-30.0, 0.0], atol=0.3)
+    assert np.allclose(estimate_motion(ref, far, max_shift=0)[:, 2], [-30.0, 0.0], atol=0.3)  # every pair
+    with pytest.raises(ValueError, match="max_shift"):
+        Registration(ref, max_shift=2.0)
