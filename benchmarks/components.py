@@ -6,7 +6,8 @@
 Rows: one OFS frame written to and read from zarr raw and with Blosc-lz4 (and the space lz4
 saves on camera frames); the per-pixel median and MAD of ``stages.threshold.noise_level`` against
 numpy's ``np.median`` over float32; vote counting with numpy, OpenCV and ``VoteCounter``; the
-colour BDF with noise limits on interleaved pixels and on planes.
+colour BDF with noise limits on interleaved pixels and on planes; registration's time and error
+on generated clips whose camera shake is known, the matching before and now.
 Frames are the demo generator's (JPEG, so with a camera's noise and compression).
 """
 
@@ -23,8 +24,9 @@ import numpy as np
 import zarr
 from zarr.codecs import BloscCodec
 
-from pipeline.demo import generate_clip
+from pipeline.demo import generate_clip, shake_offsets
 from stages.difference import absolute_difference
+from stages.registration import Registration
 from stages.threshold import binary_difference, exceeds, exceeds_planes, noise_level, noise_threshold
 from stages.voting import VoteCounter
 
@@ -36,6 +38,29 @@ def best(fn, repeat: int = 5) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return min(times)
+
+
+def registration_rows(tmp: Path, width: int, height: int) -> list[tuple[str, str, str]]:
+    """Time and translation error of registration on generated clips whose shake is known."""
+    methods = {"ORB, 8 levels, every pair cross-checked (before)": {"n_levels": 8, "max_shift": 0.0},
+               "ORB, 3 levels, mutual nearest within max_shift 5 % (now)": {}}
+    rows = []
+    for seed, shake in ((4, 1.5), (5, 3.0)):
+        clip = tmp / f"shaky-{seed}"
+        frames = 30
+        generate_clip(clip, frames=frames, width=width, height=height, seed=seed, shake=shake, shadows=True,
+                      image_format="jpg")
+        greys = [cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) for f in sorted((clip / "input").glob("*.jpg"))]
+        offsets = shake_offsets(seed, shake, frames)
+        truth = offsets[0] - offsets[1:]  # the translation that maps frame t onto frame 0
+        for name, kw in methods.items():
+            reg = Registration(greys[0], **kw)
+            found = []
+            seconds = best(lambda: found.__setitem__(slice(None), [reg.motion(g) for g in greys[1:]]), 3)
+            error = np.linalg.norm(np.array([m[:, 2] for m in found]) - truth, axis=1)
+            rows.append((f"registration, shake {shake} px: {name}", f"{seconds / (frames - 1) * 1e3:.1f} ms",
+                         f"translation error mean {error.mean():.2f}, max {error.max():.2f} px"))
+    return rows
 
 
 def main(argv=None) -> int:
@@ -134,6 +159,8 @@ def main(argv=None) -> int:
                      "(split once per frame, 5 queries) / (split every time)",
                      f"{t_pixel * 1e3:.2f} / {t_plane * 1e3:.2f} / {t_split * 1e3:.2f} ms",
                      f"{t_pixel / t_plane:.1f}x; equal: {same}"))
+
+        rows += registration_rows(Path(tmp), width, height)
 
     print(f"\n{width}x{height}, best of several timings, one core\n")
     print("| what | time | note |\n|---|---:|---|")

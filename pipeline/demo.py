@@ -100,6 +100,12 @@ def _draw(canvas: np.ndarray, mask: np.ndarray, obj: MovingObject, t: int, textu
     mask |= sel
 
 
+def shake_offsets(seed: int, shake: float, frames: int) -> np.ndarray:
+    """(frames, 2): the camera translation (dx, dy) in pixels that :func:`generate_clip` gives each frame."""
+    rng = np.random.default_rng(seed + 7919)  # its own stream: the scene is the same with or without shake
+    return np.array([rng.normal(0, shake, 2) for _ in range(frames)]).reshape(frames, 2)
+
+
 def generate_clip(
     folder: Path,
     *,
@@ -120,7 +126,7 @@ def generate_clip(
     background = _background(rng, width, height)
     objects = _objects(rng, width, height, frames)
     textures = [cv2.GaussianBlur(rng.normal(0, 14, (height, width)).astype(np.float32), (0, 0), 1.0) for _ in objects]
-    shake_rng = np.random.default_rng(seed + 7919)  # its own stream: the scene is the same with or without shake
+    offsets = shake_offsets(seed, shake, frames) if shake else None
     (folder / "input").mkdir(parents=True, exist_ok=True)
     (folder / "groundtruth").mkdir(parents=True, exist_ok=True)
     for t in range(frames):
@@ -135,7 +141,7 @@ def generate_clip(
             _draw(canvas, gt, obj, t, tex)
         labels = np.where(gt, 255, np.where(shade, 50, 0)).astype(np.uint8)
         if shake:
-            dx, dy = shake_rng.normal(0, shake, 2)
+            dx, dy = offsets[t]
             m = np.float32([[1, 0, dx], [0, 1, dy]])
             canvas = cv2.warpAffine(canvas, m, (width, height), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
             labels = cv2.warpAffine(labels, m, (width, height), flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_REFLECT)
