@@ -37,8 +37,11 @@ VARIANTS: dict[str, dict] = {
     "default: noise_k 3": {"preset": "default", "threshold": {"noise_k": 3.0}},
     "default: noise_k 5": {"preset": "default", "threshold": {"noise_k": 5.0}},
     "default: plain MAD": {"preset": "default", "threshold": {"noise_clip": 0.0}},
-    "default: plain MAD, noise_k 3 (the first default)": {"preset": "default", "threshold": {"noise_clip": 0.0,
-                                                                                           "noise_k": 3.0}},
+    "default: max_level 255 (no cap, the previous default)": {"preset": "default", "threshold": {"max_level": 255.0}},
+    "default: max_level 48": {"preset": "default", "threshold": {"max_level": 48.0}},
+    "default: max_level 96": {"preset": "default", "threshold": {"max_level": 96.0}},
+    "default: plain MAD, noise_k 3 (the first default)": {"preset": "default", "threshold": {
+        "noise_clip": 0.0, "noise_k": 3.0, "max_level": 255.0}},
     "paper: colour": {"preset": "paper", "difference": {"intensity": "colour"}},
     # speed.py's fast setting is max_side 640, which leaves 320x240 frames as they are: here the
     # same third of the size as at 1080p, a harsher test

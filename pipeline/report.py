@@ -142,7 +142,7 @@ def _clip_page(run_dir: Path, out: Path, clip: dict) -> tuple[str, dict]:
             noise = group["noise" if q_int.ndim == 3 else "noise_grey"][:]
             adf_c = absolute_difference(q_int, intensity(other_frame, settings["difference"]["intensity"]),
                                         per_channel=True)
-            bdf = adaptive_binary_difference(adf_c, noise, t["noise_k"], t["min_level"])
+            bdf = adaptive_binary_difference(adf_c, noise, t["noise_k"], t["min_level"], t.get("max_level", 255.0))
         else:
             bdf = binary_difference(adf, t["k"])
         sp = group["superpixels"][q]

@@ -59,6 +59,8 @@ class ThresholdSettings(_Strict):
     k: float = Field(1.0, ge=0, description="BDF threshold: mean + k x std of each ADF")
     noise_k: float = Field(3.0, ge=0, description="with method noise: multiple of the pixel's noise level")
     min_level: float = Field(12.0, ge=0, le=255, description="with method noise: smallest difference that counts")
+    max_level: float = Field(255.0, ge=0, le=255, description="with method noise: largest limit, a difference above "
+                             "it always counts (255: a pixel whose limit reaches 255 can never be dynamic)")
     noise_clip: float = Field(0.0, ge=0, description="with method noise: 0 plain MAD; else sigma-clip the "
                               "deviations at this multiple, so that traffic does not raise the noise level")
 

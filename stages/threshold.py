@@ -200,8 +200,8 @@ def _clip_mad(dev: np.ndarray, mad: np.ndarray, scale: int, clip: float, iterati
     return mad
 
 
-def noise_threshold(noise: np.ndarray, k: float = 3.0, min_level: float = 12.0) -> np.ndarray:
-    """Per-pixel BDF limits ``max(min_level, k x noise)`` as uint8, for :func:`exceeds`.
+def noise_threshold(noise: np.ndarray, k: float = 3.0, min_level: float = 12.0, max_level: float = 255.0) -> np.ndarray:
+    """Per-pixel BDF limits ``min(max_level, max(min_level, k x noise))`` as uint8, for :func:`exceeds`.
 
     An integer difference exceeds a real limit ``x`` exactly when it exceeds ``floor(x)``,
     so the uint8 limits decide as the real ones would.
@@ -215,14 +215,20 @@ def noise_threshold(noise: np.ndarray, k: float = 3.0, min_level: float = 12.0) 
     min_level : float
         Smallest difference, in intensity levels, that counts at all (so that a
         perfectly still pixel does not flag sensor noise).
+    max_level : float
+        Largest limit: a difference above it always counts. Where objects cover a pixel
+        in most OFS frames (a queue of cars), the "noise" is the spread of the objects
+        and ``k x noise`` can pass 255, a limit nothing exceeds: the pixel could never be
+        dynamic. 255 keeps such limits.
 
     Returns
     -------
     limit : uint8 ndarray of the shape of ``noise``
     """
-    if k < 0 or min_level < 0:
-        raise ValueError("`k` and `min_level` must be >= 0")
-    return np.clip(np.floor(np.maximum(np.float32(min_level), np.float32(k) * noise)), 0, 255).astype(np.uint8)
+    if k < 0 or not 0 <= min_level <= max_level:
+        raise ValueError(f"need k >= 0 and 0 <= min_level <= max_level, got {k}, {min_level}, {max_level}")
+    limit = np.minimum(np.float32(max_level), np.maximum(np.float32(min_level), np.float32(k) * noise))
+    return np.clip(np.floor(limit), 0, 255).astype(np.uint8)
 
 
 def exceeds(adf: np.ndarray, limit: np.ndarray) -> np.ndarray:
@@ -292,9 +298,9 @@ def _any_above(adfs: Sequence[np.ndarray], limits: Sequence[np.ndarray]) -> np.n
 
 
 def adaptive_binary_difference(
-    adf: np.ndarray, noise: np.ndarray, k: float = 3.0, min_level: float = 12.0
+    adf: np.ndarray, noise: np.ndarray, k: float = 3.0, min_level: float = 12.0, max_level: float = 255.0
 ) -> np.ndarray:
-    """BDF with a per-pixel threshold: 1 where the ADF exceeds ``max(min_level, k x noise)``.
+    """BDF with a per-pixel threshold: 1 where the ADF exceeds ``min(max_level, max(min_level, k x noise))``.
 
     Parameters
     ----------
@@ -302,7 +308,7 @@ def adaptive_binary_difference(
         A colour ADF kept per channel marks a pixel when any channel exceeds its threshold.
     noise : ndarray of the shape of ``adf``, float
         From :func:`noise_level`.
-    k, min_level : float
+    k, min_level, max_level : float
         See :func:`noise_threshold`.
 
     Returns
@@ -312,7 +318,7 @@ def adaptive_binary_difference(
     Raises
     ------
     ValueError
-        For shapes that differ or negative ``k`` or ``min_level``.
+        For shapes that differ, negative ``k`` or levels out of order.
 
     See Also
     --------
@@ -320,4 +326,4 @@ def adaptive_binary_difference(
     """
     if adf.shape != noise.shape:
         raise ValueError(f"ADF {adf.shape} and noise {noise.shape} differ in shape")
-    return exceeds(adf, noise_threshold(noise, k, min_level))
+    return exceeds(adf, noise_threshold(noise, k, min_level, max_level))

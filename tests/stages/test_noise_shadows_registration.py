@@ -148,3 +148,32 @@ def test_registration_searches_only_within_max_shift(rng):
     assert np.allclose(estimate_motion(ref, far, max_shift=0)[:, 2], [-30.0, 0.0], atol=0.3)  # every pair
     with pytest.raises(ValueError, match="max_shift"):
         Registration(ref, max_shift=2.0)
+
+
+def test_max_level_keeps_a_pixel_that_objects_cover_most_of_the_time_able_to_be_dynamic(rng):
+    from stages.threshold import exceeds, noise_threshold
+    from stages.voting import vote_count, voted_mask
+
+    # a queue: objects of any colour cover the pixels in 70 % of 40 frames, the road (100) shows in the rest
+    n = 40
+    frames = np.full((n, 6, 6), 100, np.uint8)
+    covered = rng.random(n) < 0.7
+    frames[covered] = rng.integers(0, 256, (int(covered.sum()), 1, 1), dtype=np.uint8)
+    frames = np.clip(frames + rng.normal(0, 2, frames.shape), 0, 255).astype(np.uint8)
+    noise = noise_level(frames, clip=3.0)
+    query = np.full((6, 6), 235, np.uint8)  # a bright object on the queue in the query frame
+
+    def voted(max_level):
+        limit = noise_threshold(noise, 4.0, 12.0, max_level)
+        count, k = vote_count(exceeds(cv2.absdiff(query, f), limit) for f in frames)
+        return limit, voted_mask(count, k, 0.65)
+
+    blind, without_cap = voted(255.0)
+    # 4 x the objects' spread: above any difference the bright object makes, so never dynamic
+    assert (blind > 200).all() and not without_cap.any()
+    capped, with_cap = voted(64.0)
+    assert (capped == 64).all() and with_cap.all()
+    quiet = np.clip(100 + rng.normal(0, 2, (n, 6, 6)), 0, 255).astype(np.uint8)
+    assert (noise_threshold(noise_level(quiet), 4.0, 12.0, 64.0) == 12).all()  # a still road is not touched
+    with pytest.raises(ValueError, match="min_level <= max_level"):
+        noise_threshold(noise, 4.0, 30.0, 20.0)
