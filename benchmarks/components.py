@@ -6,7 +6,8 @@
 Rows: one OFS frame written to and read from zarr raw and with Blosc-lz4 (and the space lz4
 saves on camera frames); the per-pixel median and MAD of ``stages.threshold.noise_level`` against
 numpy's ``np.median`` over float32; vote counting with numpy, OpenCV and ``VoteCounter``; the
-colour BDF with noise limits on interleaved pixels and on planes; registration's time and error
+colour BDF with noise limits on interleaved pixels and on planes; shadow suppression the same
+two ways; registration's time and error
 on generated clips whose camera shake is known, the matching before and now.
 Frames are the demo generator's (JPEG, so with a camera's noise and compression).
 """
@@ -27,6 +28,7 @@ from zarr.codecs import BloscCodec
 from pipeline.demo import generate_clip, shake_offsets
 from stages.difference import absolute_difference
 from stages.registration import Registration
+from stages.shadows import _local_correlation, shadow_mask
 from stages.threshold import binary_difference, exceeds, exceeds_planes, noise_level, noise_threshold
 from stages.voting import VoteCounter
 
@@ -38,6 +40,17 @@ def best(fn, repeat: int = 5) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return min(times)
+
+
+def interleaved_shadow_mask(query, background, min_ratio=0.4, max_ratio=0.9, max_chroma=0.1, min_correlation=0.3,
+                            window=7):
+    """``stages.shadows.shadow_mask``'s formula written over the colour axis, as it was."""
+    q, b = query.astype(np.float32), background.astype(np.float32)
+    sq, sb = q.sum(axis=2) + 1.0, b.sum(axis=2) + 1.0
+    ratio = sq / sb
+    chroma = np.abs(q / sq[..., None] - b / sb[..., None]).sum(axis=2)
+    texture = _local_correlation(sq, sb, window)
+    return (ratio >= min_ratio) & (ratio <= max_ratio) & (chroma < max_chroma) & (texture >= min_correlation)
 
 
 def registration_rows(tmp: Path, width: int, height: int) -> list[tuple[str, str, str]]:
@@ -159,6 +172,14 @@ def main(argv=None) -> int:
                      "(split once per frame, 5 queries) / (split every time)",
                      f"{t_pixel * 1e3:.2f} / {t_plane * 1e3:.2f} / {t_split * 1e3:.2f} ms",
                      f"{t_pixel / t_plane:.1f}x; equal: {same}"))
+
+        background = np.median(frames, axis=0).astype(np.uint8)
+        shade = np.clip(frames[0] * np.float32(0.6), 0, 255).astype(np.uint8)  # a frame in shadow: most pixels pass
+        t_formula = best(lambda: interleaved_shadow_mask(shade, background), 3)
+        t_planes = best(lambda: shadow_mask(shade, background), 3)
+        same = np.array_equal(interleaved_shadow_mask(shade, background), shadow_mask(shade, background))
+        rows.append(("shadow_mask on a whole frame: numpy over (H, W, 3) / per channel plane",
+                     f"{t_formula * 1e3:.0f} / {t_planes * 1e3:.0f} ms", f"{t_formula / t_planes:.1f}x; equal: {same}"))
 
         rows += registration_rows(Path(tmp), width, height)
 

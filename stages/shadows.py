@@ -63,10 +63,14 @@ def shadow_mask(
         raise ValueError(f"need 0 < min_ratio < max_ratio <= 1, got {min_ratio}, {max_ratio}")
     if window < 3 or window % 2 == 0:
         raise ValueError(f"`window` must be odd and >= 3, got {window}")
-    q = query.astype(np.float32)
-    b = background.astype(np.float32)
-    sq, sb = q.sum(axis=2) + 1.0, b.sum(axis=2) + 1.0
+    # per channel plane: contiguous 2-D passes, 3x numpy's reductions over the colour axis, and
+    # the same float32 operations in the same order, so the same answer
+    q = [p.astype(np.float32) for p in cv2.split(query)]
+    b = [p.astype(np.float32) for p in cv2.split(background)]
+    sq, sb = q[0] + q[1] + q[2] + 1.0, b[0] + b[1] + b[2] + 1.0
     ratio = sq / sb
-    chroma = np.abs(q / sq[..., None] - b / sb[..., None]).sum(axis=2)
+    chroma = np.abs(q[0] / sq - b[0] / sb)
+    for qc, bc in zip(q[1:], b[1:]):
+        chroma += np.abs(qc / sq - bc / sb)
     texture = _local_correlation(sq, sb, window)
     return (ratio >= min_ratio) & (ratio <= max_ratio) & (chroma < max_chroma) & (texture >= min_correlation)

@@ -248,9 +248,13 @@ def exceeds(adf: np.ndarray, limit: np.ndarray) -> np.ndarray:
         raise ValueError(f"ADF {adf.shape} and limits {limit.shape} differ in shape")
     if adf.dtype != np.uint8 or limit.dtype != np.uint8:
         raise ValueError("the ADF and its limits must be uint8")
-    if adf.ndim == 3:
-        return _any_above(cv2.split(adf), cv2.split(limit))
-    return _any_above([adf], [limit])
+    above = cv2.compare(adf, limit, cv2.CMP_GT)  # 255 where above
+    if above.ndim == 3:
+        out = above[..., 0] | above[..., 1]
+        for c in range(2, above.shape[2]):
+            out |= above[..., c]
+        above = out
+    return np.bitwise_and(above, 1, out=above).view(bool)
 
 
 def exceeds_planes(
@@ -259,9 +263,9 @@ def exceeds_planes(
     """BDF with per-pixel limits from image planes: the ADF, its test and "any channel" at once.
 
     Equal to ``exceeds(absolute_difference(q, o, per_channel=True), limit)`` for the frames
-    whose channels are the planes (:func:`cv2.split`), and about twice as fast at 1080p:
-    every operation is a 2-D OpenCV pass, and a frame split once serves all the queries it
-    is compared with.
+    whose channels are the planes (:func:`cv2.split`), and 1.5x as fast at 1080p
+    (``benchmarks/components.py``): every operation is a 2-D OpenCV pass, and a frame split
+    once serves all the queries it is compared with.
 
     Parameters
     ----------

@@ -13,9 +13,10 @@ __all__ = ["VoteCounter", "vote_count", "voted_mask"]
 class VoteCounter:
     """The vote count of one query frame, summed one BDF at a time.
 
-    BDFs are added into a uint8 partial count with OpenCV's saturating add, which is
-    2x numpy's add into uint16 at 1080p, and the partial count goes into the uint16 total
-    before it could reach 255 (so it never saturates): the count equals the plain sum.
+    BDFs are added into a uint8 partial count with OpenCV's saturating add, 1.6-2.2x
+    numpy's add into uint16 at 1080p (``benchmarks/components.py``), and the partial count
+    goes into the uint16 total before it could reach 255 (so it never saturates): the count
+    equals the plain sum.
 
     Parameters
     ----------

@@ -177,3 +177,19 @@ def test_max_level_keeps_a_pixel_that_objects_cover_most_of_the_time_able_to_be_
     assert (noise_threshold(noise_level(quiet), 4.0, 12.0, 64.0) == 12).all()  # a still road is not touched
     with pytest.raises(ValueError, match="min_level <= max_level"):
         noise_threshold(noise, 4.0, 30.0, 20.0)
+
+
+def test_shadow_mask_equals_its_formula_on_interleaved_pixels(rng):
+    from stages.shadows import _local_correlation
+
+    background = rng.integers(0, 256, (90, 120, 3), dtype=np.uint8)
+    shade = rng.uniform(0.3, 1.0, (90, 120, 1))
+    query = np.clip(background * shade + rng.normal(0, 3, background.shape), 0, 255).astype(np.uint8)
+    q, b = query.astype(np.float32), background.astype(np.float32)
+    sq, sb = q.sum(axis=2) + 1.0, b.sum(axis=2) + 1.0
+    ratio = sq / sb
+    chroma = np.abs(q / sq[..., None] - b / sb[..., None]).sum(axis=2)
+    texture = _local_correlation(sq, sb, 7)
+    expected = (ratio >= 0.4) & (ratio <= 0.9) & (chroma < 0.1) & (texture >= 0.3)
+    assert 0.05 < expected.mean() < 0.95
+    np.testing.assert_array_equal(shadow_mask(query, background), expected)
