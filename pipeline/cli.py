@@ -93,6 +93,11 @@ def run(
     except UserError as exc:
         _fail(exc)
     out.print(_summary_table(summary))
+    for c in summary.clips:
+        if c.unregistered:
+            err.print(f"[yellow]warning:[/yellow] clip {c.name}: {c.unregistered} of {c.n_ofs} OFS frames could not be "
+                      "registered to the first (too few features matched within ofs.max_shift) and are used as shot",
+                      soft_wrap=True)
     for c in summary.failed:
         label = "[red]failed:[/red]" if c.status == "failed" else "[yellow]not run:[/yellow]"
         err.print(f"{label} clip {c.name}: {c.error}", soft_wrap=True)

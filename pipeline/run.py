@@ -38,6 +38,7 @@ class ClipSummary:
     stages: dict = field(default_factory=lambda: defaultdict(int))  # status -> count
     seconds: dict = field(default_factory=lambda: defaultdict(float))  # stage -> seconds
     n_ofs: int = 0
+    unregistered: int = 0  # OFS frames that registration (ofs.stabilize) found no motion for
     queries: int = 0
     instances: int = 0
     metrics: dict | None = None
@@ -45,7 +46,7 @@ class ClipSummary:
     def as_dict(self) -> dict:
         return {"name": self.name, "status": self.status, "error": self.error, "stages": dict(self.stages),
                 "seconds": {k: round(v, 3) for k, v in self.seconds.items()}, "n_ofs": self.n_ofs,
-                "queries": self.queries, "instances": self.instances, "metrics": self.metrics}
+                "unregistered": self.unregistered, "queries": self.queries, "instances": self.instances, "metrics": self.metrics}
 
 
 @dataclass
@@ -194,7 +195,8 @@ def finish_clip(run_dir: Path, clip, export_settings: dict, masks_dir: Path) -> 
     queries = len(group.attrs["tfs"])
     entries = export.export_clip(run_dir, clip.name, export_settings, masks_dir)
     counts, metrics = _evaluate_clip(run_dir, clip)
-    return {"n_ofs": int(group["ofs"].shape[0]), "queries": queries,
+    return {"n_ofs": int(group["ofs"].shape[0]), "unregistered": len(group.attrs.get("ofs_unregistered") or []),
+            "queries": queries,
             "instances": sum(len(e["annotations"]) for e in entries), "counts": counts, "metrics": metrics,
             "entries": entries}
 
@@ -330,6 +332,7 @@ def _run_locked(workflow, run_dir, clips, summaries, prints, plans, t0, *, sched
     for name, done in finished.items():
         s = summaries[name]
         s.n_ofs, s.queries, s.instances, s.metrics = done["n_ofs"], done["queries"], done["instances"], done["metrics"]
+        s.unregistered = done["unregistered"]
         if done["counts"] is not None:
             pooled += done["counts"]
             any_gt = True

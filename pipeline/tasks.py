@@ -111,6 +111,7 @@ def run_ingest(task: StageTask, fingerprint: dict, resize) -> StageResult:
         names: list[str] = []
         indices: list[int] = []
         shifts: list[list[float] | None] = []
+        unregistered: list[int] = []  # OFS indices registration found no motion for
         reference = None
         for frame in iter_ofs(task.clip, step, method.ofs.max_frames, resize):
             rgb = frame.rgb
@@ -118,11 +119,13 @@ def run_ingest(task: StageTask, fingerprint: dict, resize) -> StageResult:
                 grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
                 if reference is None:
                     reference = Registration(grey, max_shift=method.ofs.max_shift)  # features found once
-                m = reference.motion(grey)
+                m = reference.estimate(grey)
+                if m is None:  # too few features match: left as shot, and recorded
+                    unregistered.append(len(names))
                 # the frame is stored as it is and registered when read (store.ofs_frame), so that
                 # images and masks stay in the source frame's own coordinates
-                shifts.append([round(float(v), 4) for v in m.ravel()] if motion_size(m, *grey.shape) >= MIN_SHIFT
-                              else None)
+                shifts.append([round(float(v), 4) for v in m.ravel()]
+                              if m is not None and motion_size(m, *grey.shape) >= MIN_SHIFT else None)
             if group is None:
                 h, w = frame.rgb.shape[:2]
                 estimate = _ofs_estimate(task.clip, step, method.ofs.max_frames)
@@ -150,6 +153,7 @@ def run_ingest(task: StageTask, fingerprint: dict, resize) -> StageResult:
                 "fingerprint": fingerprint,
                 "ofs_step": step,
                 "ofs_motion": shifts or None,  # per OFS frame the 2x3 affine onto the first frame, or null
+                "ofs_unregistered": unregistered,
                 "ofs_source_indices": indices,
                 "ofs_names": names,
                 "tfs": [int(i) for i in tfs],
@@ -160,7 +164,10 @@ def run_ingest(task: StageTask, fingerprint: dict, resize) -> StageResult:
                 "settings": method.model_dump(mode="json"),
             }
         )
-        return {"n_ofs": len(names), "height": int(h), "width": int(w)}
+        info = {"n_ofs": len(names), "height": int(h), "width": int(w)}
+        if method.ofs.stabilize:
+            info["unregistered_frames"] = len(unregistered)
+        return info
 
     return _guarded(task, None, body)
 

@@ -92,22 +92,29 @@ class Registration:
         return cv2.resize(frame, self.size, interpolation=cv2.INTER_AREA) if self.scale < 1 else frame
 
     def motion(self, frame: np.ndarray) -> np.ndarray:
-        """The (2, 3) float32 affine that maps ``frame`` onto the reference, in full-size pixels."""
+        """The (2, 3) float32 affine that maps ``frame`` onto the reference, in full-size pixels.
+
+        The identity where no reliable estimate is found (see :meth:`estimate`).
+        """
+        m = self.estimate(frame)
+        return IDENTITY.copy() if m is None else m
+
+    def estimate(self, frame: np.ndarray) -> np.ndarray | None:
+        """:meth:`motion`, or None where too few features match (a flat frame, a larger motion)."""
         if frame.shape != self.shape:
             raise ValueError(f"need a grey frame of the reference's shape {self.shape}, got {frame.shape}")
         ka, da = self.keypoints, self.descriptors
         kb, db = self.orb.detectAndCompute(self._small(frame), None)
         if da is None or db is None or len(ka) < self.min_inliers or len(kb) < self.min_inliers:
-            return IDENTITY.copy()
+            return None
         points = np.float32([k.pt for k in kb]).reshape(-1, 2)
         if self.radius > 0:
             m = self._fit(points, *_mutual_matches(points, db, self.points, da, self.radius))
         else:  # every pair, cross-checked
             matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(db, da)
             m = self._fit(points, np.int32([x.queryIdx for x in matches]), np.int32([x.trainIdx for x in matches]))
-        if m is None:
-            return IDENTITY.copy()
-        m[:, 2] /= self.scale
+        if m is not None:
+            m[:, 2] /= self.scale
         return m
 
     def _fit(self, points: np.ndarray, idx: np.ndarray, ref_idx: np.ndarray) -> np.ndarray | None:

@@ -61,3 +61,26 @@ def test_registered_masks_lie_on_the_frames_as_shot(tmp_path):
     # measured: registered 0.95, not registered 0.94; before masks were moved back onto the
     # frames as shot, registration scored 0.89 (every mask off by the frame's shake)
     assert f1[True] > 0.93 and f1[True] > f1[False], f1
+
+
+def test_frames_that_cannot_be_registered_are_counted_and_reported(tmp_path):
+    from typer.testing import CliRunner
+
+    from pipeline.cli import app
+
+    folder = tmp_path / "jumpy"
+    generate_clip(folder, frames=40, width=240, height=180, seed=5, shake=25.0)  # jumps far past 5 % of 240
+    path = write_workflow(tmp_path / "w", {"output": "run", "ofs": {"every": 2}, "clips": [{"path": str(folder)}]})
+    summary = run_workflow(load_workflow(path))
+    clip = summary.clips[0]
+    assert 0 < clip.unregistered < clip.n_ofs
+    import zarr
+
+    attrs = zarr.open_group(summary.run_dir / "store.zarr" / "clips" / "jumpy", mode="r").attrs
+    assert len(attrs["ofs_unregistered"]) == clip.unregistered
+    assert all(attrs["ofs_motion"][i] is None for i in attrs["ofs_unregistered"])  # left as shot
+    wide = write_workflow(tmp_path / "wide", {"output": "run", "ofs": {"every": 2, "max_shift": 0.5},
+                                              "clips": [{"path": str(folder)}]})
+    assert run_workflow(load_workflow(wide)).clips[0].unregistered < clip.unregistered
+    result = CliRunner().invoke(app, ["run", str(path), "--no-report"])
+    assert result.exit_code == 0 and "could not be registered" in result.output

@@ -144,6 +144,7 @@ def test_registration_searches_only_within_max_shift(rng):
     assert np.allclose(estimate_motion(ref, near)[:, 2], [-6.0, 5.0], atol=0.3)
     far = apply_motion(ref, np.float32([[1, 0, 30.0], [0, 1, 0.0]]))  # beyond it: not searched
     assert np.array_equal(estimate_motion(ref, far), IDENTITY)
+    assert Registration(ref).estimate(far) is None and Registration(ref).estimate(near) is not None
     assert np.allclose(estimate_motion(ref, far, max_shift=0.15)[:, 2], [-30.0, 0.0], atol=0.3)
     assert np.allclose(estimate_motion(ref, far, max_shift=0)[:, 2], [-30.0, 0.0], atol=0.3)  # every pair
     with pytest.raises(ValueError, match="max_shift"):
