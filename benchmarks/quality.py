@@ -35,10 +35,15 @@ VARIANTS: dict[str, dict] = {
                                                                         "min_fraction": 0.5}},
     "default: no stabilisation": {"preset": "default", "ofs": {"stabilize": False}},
     "default: noise_k 3": {"preset": "default", "threshold": {"noise_k": 3.0}},
-    "default: noise_k 5": {"preset": "default", "threshold": {"noise_k": 5.0}},
+    "default: noise_k 4": {"preset": "default", "threshold": {"noise_k": 4.0}},
+    "default: noise_k 6": {"preset": "default", "threshold": {"noise_k": 6.0}},
     "default: plain MAD": {"preset": "default", "threshold": {"noise_clip": 0.0}},
-    "default: max_level 255 (no cap, the previous default)": {"preset": "default", "threshold": {"max_level": 255.0}},
-    "default: max_level 48": {"preset": "default", "threshold": {"max_level": 48.0}},
+    "default: max_level 255 (no cap)": {"preset": "default", "threshold": {"max_level": 255.0}},
+    "default: noise_k 4, max_level 255 (the previous default)": {"preset": "default", "threshold": {
+        "noise_k": 4.0, "max_level": 255.0}},
+    "default: noise_k 4, max_level 64": {"preset": "default", "threshold": {"noise_k": 4.0, "max_level": 64.0}},
+    "default: max_level 32": {"preset": "default", "threshold": {"max_level": 32.0}},
+    "default: max_level 64": {"preset": "default", "threshold": {"max_level": 64.0}},
     "default: max_level 96": {"preset": "default", "threshold": {"max_level": 96.0}},
     "default: plain MAD, noise_k 3 (the first default)": {"preset": "default", "threshold": {
         "noise_clip": 0.0, "noise_k": 3.0, "max_level": 255.0}},

@@ -7,9 +7,9 @@
     instances 20 pixels; every 6th frame in the OFS; TFS evenly spaced).
 ``default``
     The best measured variant (``benchmarks/quality.py``): colour differences, a
-    per-pixel threshold from the noise level of the OFS instead of one per ADF (4 x a
+    per-pixel threshold from the noise level of the OFS instead of one per ADF (5 x a
     sigma-clipped MAD, so that busy lanes keep the noise level of the empty road; between
-    12 and 64 levels, so that a lane that queued cars cover in most frames is not blind), no
+    12 and 48 levels, so that a lane that queued cars cover in most frames is not blind), no
     superpixel growth (it spreads masks onto shadows and road), shadow suppression
     against the OFS median, the paper's 5 x 5 closing with holes filled, and frames
     registered against camera shake.
@@ -27,7 +27,7 @@ PRESETS: dict[str, dict] = {
     "default": {
         "ofs": {"stabilize": True},
         "difference": {"intensity": "colour"},
-        "threshold": {"method": "noise", "noise_k": 4.0, "min_level": 12.0, "max_level": 64.0, "noise_clip": 3.0},
+        "threshold": {"method": "noise", "noise_k": 5.0, "min_level": 12.0, "max_level": 48.0, "noise_clip": 3.0},
         "shadows": {"enabled": True},
         "superpixels": {"enabled": False},
         "morphology": {"kernel_size": 5, "fill_holes": True, "min_pixels": 160},

@@ -27,7 +27,7 @@ def shaky_clip(tmp_path_factory):
 
 
 def test_default_beats_paper_with_shadows_and_camera_shake(shaky_clip, tmp_path):
-    # measured: paper F1 0.53 (precision 0.41), default 0.84 (precision 0.73, recall 0.98)
+    # measured: paper F1 0.53 (precision 0.41), default 0.84 (precision 0.74, recall 0.98)
     f1 = {}
     for preset in ("paper", "default"):
         path = write_workflow(tmp_path / preset, {"preset": preset, "output": "run", "ofs": {"every": 2},
@@ -58,7 +58,7 @@ def test_registered_masks_lie_on_the_frames_as_shot(tmp_path):
             name = group.attrs["ofs_names"][5]
             source = cv2.cvtColor(cv2.imread(str(folder / "input" / f"{name}.png")), cv2.COLOR_BGR2RGB)
             np.testing.assert_array_equal(group["ofs"][5], source)
-    # measured: registered 0.95, not registered 0.94; before masks were moved back onto the
+    # measured: registered 0.97, not registered 0.95; before masks were moved back onto the
     # frames as shot, registration scored 0.89 (every mask off by the frame's shake)
     assert f1[True] > 0.93 and f1[True] > f1[False], f1
 
