@@ -4,11 +4,11 @@
     python benchmarks/components.py --size 640x480
 
 Rows: one OFS frame written to and read from zarr raw and with Blosc-lz4 (and the space lz4
-saves on camera frames); the per-pixel median and MAD of ``stages.threshold.noise_level`` against
-numpy's ``np.median`` over float32; vote counting with numpy, OpenCV and ``VoteCounter``; the
-colour BDF with noise limits on interleaved pixels and on planes; shadow suppression the same
-two ways; registration's time and error
-on generated clips whose camera shake is known, the matching before and now.
+saves on camera frames), and as a plain file; the per-pixel median and MAD of
+``stages.threshold.noise_level`` against numpy's ``np.median`` over float32; vote counting with
+numpy, OpenCV and ``VoteCounter``; the colour BDF with noise limits on interleaved pixels and on
+planes; shadow suppression the same two ways; registration's time and error on generated clips
+whose camera shake is known, the matching before and now.
 Frames are the demo generator's (JPEG, so with a camera's noise and compression).
 """
 
@@ -104,6 +104,22 @@ def main(argv=None) -> int:
             stored = sum(p.stat().st_size for p in (Path(tmp) / f"{name}.zarr" / "ofs" / "c").rglob("*") if p.is_file())
             rows.append((f"OFS frame to zarr, {name}: write / read", f"{write * 1e3:.1f} / {read * 1e3:.1f} ms",
                          f"{stored / frames.nbytes:.2f} of the raw size"))
+
+        plain = Path(tmp) / "plain"
+        plain.mkdir()
+
+        def write_files():
+            for i, f in enumerate(frames):
+                (plain / f"{i}.raw").write_bytes(f.tobytes())
+
+        def read_files():
+            for i in range(len(frames)):
+                np.frombuffer((plain / f"{i}.raw").read_bytes(), np.uint8).reshape(frames.shape[1:])
+
+        write_files()
+        t_write, t_read = (best(f, 3) / len(frames) for f in (write_files, read_files))
+        rows.append(("the same frame as a plain file: write / read", f"{t_write * 1e3:.1f} / {t_read * 1e3:.1f} ms",
+                     "zarr's own cost is the difference"))
 
         def numpy_noise():
             band = frames.astype(np.float32)
