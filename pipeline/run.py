@@ -46,7 +46,8 @@ class ClipSummary:
     def as_dict(self) -> dict:
         return {"name": self.name, "status": self.status, "error": self.error, "stages": dict(self.stages),
                 "seconds": {k: round(v, 3) for k, v in self.seconds.items()}, "n_ofs": self.n_ofs,
-                "unregistered": self.unregistered, "queries": self.queries, "instances": self.instances, "metrics": self.metrics}
+                "unregistered": self.unregistered, "queries": self.queries, "instances": self.instances,
+                "metrics": self.metrics}
 
 
 @dataclass

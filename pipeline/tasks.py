@@ -226,8 +226,9 @@ class _QueryVote:
         self.t = method.threshold
         self.counter = VoteCounter(query.shape[:2])
         # with the noise threshold: one uint8 limit per pixel and channel, compared plane by plane
-        self.limits = None if noise is None else _planes(noise_threshold(noise, self.t.noise_k, self.t.min_level,
-                                                                                 self.t.max_level))
+        self.limits = None
+        if noise is not None:
+            self.limits = _planes(noise_threshold(noise, self.t.noise_k, self.t.min_level, self.t.max_level))
         self.planes = None if noise is None else _planes(self.image)
 
     @property
