@@ -31,8 +31,9 @@ def estimate_motion(
     distance), which leaves out most wrong matches before RANSAC, and few pyramid levels
     are searched (the scale does not change), whose keypoints have finer positions. A
     larger motion is not searched: a frame whose features close by give too few inliers
-    gets the identity, rather than the motion of whatever large textured object matches
-    best (the all-pairs matching of ``max_shift=0`` can lock onto a passing vehicle).
+    gets the identity. A large textured object can still win RANSAC, but its wrong
+    motion is then at most ``max_shift``; the all-pairs matching of ``max_shift=0`` can
+    follow a passing vehicle anywhere.
 
     Parameters
     ----------
@@ -137,8 +138,9 @@ def _near_pairs(a: np.ndarray, b: np.ndarray, radius: float) -> tuple[np.ndarray
     """
     rows = 1 << 20
     cell_b = np.floor(b / radius).astype(np.int64)
-    order = np.argsort(cell_b[:, 0] * rows + cell_b[:, 1], kind="stable")
-    sorted_keys = (cell_b[:, 0] * rows + cell_b[:, 1])[order]
+    key_b = cell_b[:, 0] * rows + cell_b[:, 1]
+    order = np.argsort(key_b, kind="stable")
+    sorted_keys = key_b[order]
     cell_a = np.floor(a / radius).astype(np.int64)
     idx_a, idx_b = [], []
     for dx in (-1, 0, 1):
